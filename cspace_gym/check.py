@@ -1,0 +1,103 @@
+"""The pointwise check: is a given sensor pose a valid viewpoint, constraint by constraint?
+
+Independent of the C-space construction (it transforms the surface points into each device
+frame and tests them against the frustum), so that ``tests/test_check.py`` can prove that
+``CSpace.contains`` and this check agree. Margins are signed and in millimetres (degrees for
+the incidence angle): >= 0 means satisfied, and the value is the distance to the boundary of
+that constraint in the device frame.
+
+Constraint keys (per device ``d``):
+``frustum[d]`` every surface point inside d's frustum (C1/C3);
+``depth[d]`` inside d's depth limits (C5), when d has limits and ``accuracy`` is on;
+``kinematic[d]`` still inside after any position error within the kinematic error box (C4);
+``incidence[d]`` incidence angle below the device's maximum (C2), when it has one.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from .feature import Feature
+from .sensor import Sensor
+from .transforms import incidence_angle, invert
+from .types import ArrayLike, BoolArray, FloatArray
+
+
+@dataclass
+class ViewpointCheck:
+    """Result of :func:`check_viewpoint` for n poses."""
+
+    margins: dict[str, FloatArray] = field(default_factory=dict)
+
+    @property
+    def constraints(self) -> dict[str, BoolArray]:
+        return {k: v >= 0 for k, v in self.margins.items()}
+
+    @property
+    def ok(self) -> BoolArray:
+        vals = list(self.margins.values())
+        return np.logical_and.reduce([v >= 0 for v in vals]) if vals else np.ones(0, bool)
+
+    @property
+    def margin(self) -> FloatArray:
+        """Smallest positional margin (mm) over all constraints except incidence."""
+        vals = [v for k, v in self.margins.items() if not k.startswith("incidence")]
+        return np.min(vals, axis=0)
+
+    def violated(self, i: int = 0) -> list[str]:
+        """Names of the constraints pose ``i`` violates."""
+        return [k for k, v in self.margins.items() if v[i] < 0]
+
+
+def device_poses(sensor: Sensor, poses: ArrayLike, frame: str | None = None, device: str | None = None) -> FloatArray:
+    """World poses (n, 4, 4) of ``device`` (default reference) for positioning-frame poses."""
+    frame = sensor.reference if frame is None else frame
+    device = sensor.reference if device is None else device
+    T_P_d = invert(sensor.frame_offset(frame)) @ sensor.device_in_reference(device)
+    return np.asarray(poses, float).reshape(-1, 4, 4) @ T_P_d
+
+
+def check_viewpoint(sensor: Sensor, features: Feature | Sequence[Feature], poses: ArrayLike, *,
+                    frame: str | None = None, devices: Sequence[str] | None = None, accuracy: bool = True,
+                    kinematic_error: ArrayLike | None = None, incidence: bool = True) -> ViewpointCheck:
+    """Check one pose (4x4) or a batch (n, 4, 4) of the positioning frame ``frame``.
+
+    Arguments:
+        sensor, features: the sensor and the feature(s) that must all be acquired.
+        poses: world pose(s) of the positioning frame (default: the reference device lens).
+        devices: devices that must see the features (default: all).
+        accuracy: test the devices' depth limits.
+        kinematic_error: per-axis error box half widths (mm, reference device axes); defaults
+            to none (pass ``sensor.kinematic_error`` to include C4).
+        incidence: test each device's maximal incidence angle, where it has one.
+    """
+    feats = [features] if isinstance(features, Feature) else list(features)
+    pts = np.vstack([f.surface_points for f in feats])
+    devices = sensor.device_names if devices is None else list(devices)
+    P = np.asarray(poses, float).reshape(-1, 4, 4)
+    out = ViewpointCheck()
+    for name in devices:
+        dev = sensor.device(name)
+        T = device_poses(sensor, P, frame, name)
+        R, o = T[:, :3, :3], T[:, :3, 3]
+        y = np.einsum("nji,nkj->nki", R, pts[None] - o[:, None])          # (n, k, 3) device frame
+        A, b = dev.frustum.halfspaces
+        slack = b - y @ A.T                                                 # (n, k, f)
+        out.margins[f"frustum[{name}]"] = slack.min(axis=(1, 2))
+        A2, b2 = dev.accuracy_halfspaces()
+        slack2 = b2 - y @ A2.T if accuracy and len(A2) else np.zeros(slack.shape[:2] + (0,))
+        if slack2.shape[-1]:
+            out.margins[f"depth[{name}]"] = slack2.min(axis=(1, 2))
+        if kinematic_error is not None:
+            e = np.asarray(kinematic_error, float)
+            R_ref_d = sensor.device_in_reference(name)[:3, :3]
+            allA = np.vstack([A, A2]) if slack2.shape[-1] else A
+            support = np.abs(allA @ R_ref_d.T) @ e
+            both = np.concatenate([slack, slack2], axis=-1) - support
+            out.margins[f"kinematic[{name}]"] = both.min(axis=(1, 2))
+        if incidence and dev.max_incidence is not None:
+            ang = np.stack([incidence_angle(f.normal, R[:, :, 2]) for f in feats], 1)   # (n, features)
+            out.margins[f"incidence[{name}]"] = dev.max_incidence - ang.max(axis=1)
+    return out

@@ -1,0 +1,170 @@
+"""``CSpace``: a Feature-Based Constrained Space of positions for one positioning frame.
+
+Representation (see ``../shared/design/architecture.md``): a convex part in halfspace form
+minus a union of convex "holes" (occlusion shadows, the inside of a workspace shell), each a
+:class:`~cspace_gym.polytope.Polytope`. Membership is a few matrix products, sampling is
+uniform in the convex part by tetrahedral decomposition with rejection of the holes, and
+manifold3d is only used where a mesh is needed (volume with holes, export).
+
+The positions are those of the *positioning frame* (a device lens or the TCP) in the world
+frame; ``rotations`` holds the world rotations of the positioning frame for which the space is
+valid (one for a fixed orientation; several for an orientation set or a certified range).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from typing import Sequence
+
+import numpy as np
+
+from .polytope import Polytope
+from .transforms import make_transform
+from .types import BoolArray, FloatArray, Transform, ArrayLike
+
+
+@dataclass(frozen=True)
+class CSpace:
+    """Arguments:
+        convex: the convex part (halfspace form).
+        holes: convex sets removed from it (the paper's Boolean difference, Eq. CV6-Difference).
+        rotations: (m, 3, 3) world rotations of the positioning frame the space is valid for.
+        frame: name of the positioning frame (``"s1"``, ``"tcp"``, ...).
+        label: which constraints it integrates, e.g. ``"C3"``.
+        bounds: optional convex set used only to truncate holes for meshing.
+    """
+
+    convex: Polytope
+    rotations: FloatArray
+    frame: str = "s1"
+    label: str = "C"
+    holes: Sequence[Polytope] = field(default_factory=tuple)
+    meta: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self):
+        R = np.asarray(self.rotations, float).reshape(-1, 3, 3)
+        object.__setattr__(self, "rotations", R)
+        object.__setattr__(self, "holes", tuple(self.holes))
+
+    # ------------------------------------------------------------------ membership
+    def contains(self, positions: ArrayLike, tol: float = 0.0) -> BoolArray:
+        """Vectorised membership of positioning-frame positions (n, 3)."""
+        p = np.atleast_2d(np.asarray(positions, float))
+        inside = self.convex.contains(p, tol)
+        for hole in self.holes:
+            idx = np.flatnonzero(inside)
+            if len(idx) == 0:
+                break
+            inside[idx[hole.contains(p[idx], -tol)]] = False
+        return inside
+
+    def margin(self, positions: ArrayLike) -> FloatArray:
+        """Signed distance-like margin (mm): >= 0 inside. Without holes it is the distance to
+        the nearest facet plane; a hole contributes minus its own margin."""
+        p = np.atleast_2d(np.asarray(positions, float))
+        m = self.convex.slack(p)
+        for hole in self.holes:
+            m = np.minimum(m, -hole.slack(p))
+        return m
+
+    # ------------------------------------------------------------------ geometry
+    @property
+    def is_empty(self) -> bool:
+        return self.volume <= 0.0 if self.holes else self.convex.is_empty
+
+    @property
+    def vertices(self) -> FloatArray:
+        """Vertices of the convex part: the extreme viewpoints (paper Alg. 1)."""
+        return self.convex.vertices if not self.holes else self.mesh_vertices
+
+    @cached_property
+    def _mesh(self):
+        from .mesh import cspace_mesh
+
+        return cspace_mesh(self)
+
+    @property
+    def mesh_vertices(self) -> FloatArray:
+        return self._mesh[0]
+
+    @cached_property
+    def volume(self) -> float:
+        """Volume in mm^3 (exact for the convex part; mesh Boolean with holes)."""
+        if not self.holes:
+            return self.convex.volume
+        from .mesh import mesh_volume
+
+        return mesh_volume(*self._mesh)
+
+    def to_trimesh(self):
+        """The space as a ``trimesh.Trimesh`` (watertight)."""
+        import trimesh
+
+        V, F = self._mesh if self.holes else self.convex.triangles
+        return trimesh.Trimesh(V, F, process=False)
+
+    def export(self, path: str) -> None:
+        """Write the space as STL, PLY, OBJ or GLB (by extension) through trimesh."""
+        ext = str(path).rsplit(".", 1)[-1].lower()
+        if ext not in ("stl", "ply", "obj", "glb"):
+            raise ValueError(f"CSpace.export: unsupported format {ext!r} for {path}; use stl, ply, obj or glb")
+        if self.is_empty:
+            raise ValueError(f"CSpace.export: {self.label} is empty, nothing to write to {path}")
+        self.to_trimesh().export(path)
+
+    # ------------------------------------------------------------------ sampling
+    def sample(self, n: int, rng: np.random.Generator, max_rounds: int = 1000) -> FloatArray:
+        """``n`` positions uniform in volume (rejection of holes)."""
+        if self.convex.is_empty:
+            raise ValueError(f"CSpace.sample: {self.label} is empty")
+        if not self.holes:
+            return self.convex.sample(n, rng)
+        out, have = [], 0
+        for _ in range(max_rounds):
+            batch = self.convex.sample(max(64, 2 * (n - have)), rng)
+            keep = batch[self.contains(batch)]
+            out.append(keep)
+            have += len(keep)
+            if have >= n:
+                return np.vstack(out)[:n]
+        raise ValueError(f"CSpace.sample: {self.label} is (numerically) empty: rejection found {have} of {n}")
+
+    def poses(self, positions: ArrayLike, rotation_index: int = 0) -> FloatArray:
+        """(n, 4, 4) world poses of the positioning frame at the given positions, with one of
+        the rotations the space is valid for."""
+        p = np.atleast_2d(np.asarray(positions, float))
+        return make_transform(np.broadcast_to(self.rotations[rotation_index], (len(p), 3, 3)), p)
+
+    def sample_poses(self, n: int, rng: np.random.Generator) -> FloatArray:
+        """``n`` poses: positions uniform in the space, rotation uniform among ``rotations``."""
+        p = self.sample(n, rng)
+        idx = rng.integers(0, len(self.rotations), size=n)
+        return make_transform(self.rotations[idx], p)
+
+    # ------------------------------------------------------------------ algebra
+    def intersect(self, *others: "CSpace", label: str | None = None) -> "CSpace":
+        """Intersection (same positioning frame): convex parts stacked, holes united."""
+        for o in others:
+            if o.frame != self.frame:
+                raise ValueError(f"CSpace.intersect: frames differ ({self.frame!r} vs {o.frame!r})")
+        conv = self.convex.intersect(*[o.convex for o in others])
+        hint = self.convex.__dict__.get("_hint")
+        if hint is not None:
+            conv.with_interior_hint(hint)
+        return CSpace(conv, np.concatenate([self.rotations] + [o.rotations for o in others]), self.frame,
+                      label or "∩".join([self.label] + [o.label for o in others]),
+                      self.holes + sum((tuple(o.holes) for o in others), ()))
+
+    def subtract(self, *holes: Polytope, label: str | None = None) -> "CSpace":
+        return replace(self, holes=self.holes + tuple(holes), label=label or self.label)
+
+    def translated(self, t: ArrayLike, frame: str) -> "CSpace":
+        """The space of another positioning frame rigidly offset by world vector ``t``
+        (paper Alg. CV7 step 4; valid for a single orientation)."""
+        t = np.asarray(t, float)
+        return replace(self, convex=self.convex.translate(t), holes=tuple(h.translate(t) for h in self.holes),
+                       frame=frame)
+
+    def __repr__(self) -> str:
+        return (f"CSpace({self.label}, frame={self.frame!r}, rows={len(self.convex.A)}, "
+                f"holes={len(self.holes)}, orientations={len(self.rotations)})")

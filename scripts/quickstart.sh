@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# One command to set everything up and run a job, on a fresh machine:
+#   bash scripts/quickstart.sh demo [demo options]   # the main job (C-space demo)
+#   bash scripts/quickstart.sh test [pytest options] # the test suite
+# It creates .venv (override with VENV=...), installs the CPU torch wheel first
+# (torch==2.13.0: plain "torch" would pull a multi-GB CUDA build), then the package.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV=${VENV:-.venv}
+job=${1:-demo}
+[ $# -gt 0 ] && shift
+if [ ! -x "$VENV/bin/python" ]; then
+  python3 -m venv "$VENV"
+fi
+"$VENV/bin/python" -m pip install -q torch==2.13.0
+"$VENV/bin/python" -m pip install -q -e ".[dev]"
+case "$job" in
+  demo)
+    exec "$VENV/bin/cspace-gym" demo "$@" ;;
+  test)
+    set +e
+    "$VENV/bin/python" -m pytest "$@"
+    rc=$?
+    set -e
+    if [ "$rc" -eq 5 ]; then
+      echo "quickstart: pytest collected no tests -- treating as a failure" >&2
+      exit 1
+    fi
+    exit "$rc" ;;
+  *)
+    exec "$VENV/bin/cspace-gym" "$job" "$@" ;;
+esac
