@@ -1,0 +1,76 @@
+"""Benchmark of the C-space core (issue: analytic C-space library).
+
+Times, in one run: C1, exact C3, and C2 with 27, 75 and 363 orientations for both engines
+(halfspace and manifold3d), plus the manifold3d/halfspace ratio. Every figure is also given
+as a ratio against a reference workload measured in the same run (this machine is noisy).
+
+    python bench/bench_cspace.py [--repeat 30]
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from cspace_gym import Feature, comet_pro_ae, euler_grid, world_rotations
+from cspace_gym.spaces import c1_space, c2_space, c3_space
+
+
+def timeit(fn, repeat: int) -> float:
+    """Median wall time of ``fn()`` in seconds."""
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
+
+
+def reference_workload() -> None:
+    """A fixed numpy workload: 100 products of 200x200 matrices."""
+    a = np.random.default_rng(0).random((200, 200))
+    for _ in range(100):
+        a = a @ a
+        a /= np.abs(a).max()
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=30)
+    args = ap.parse_args(argv)
+    s = comet_pro_ae(projector=False)
+    f0 = Feature.from_euler("f0", [0, 0, 0])
+    f1 = Feature.from_euler("f1", [0, 0, 0], length=50)
+    R1 = world_rotations(f0.rotation, [[170, 5, 45]])[0]
+    ref = timeit(reference_workload, max(5, args.repeat // 3))
+    rows = []
+
+    def row(name, fn, repeat=args.repeat):
+        t = timeit(fn, repeat)
+        rows.append((name, t))
+        return t
+
+    row("C1 (halfspaces)", lambda: c1_space(s, f0.position, R1))
+    row("C1 + vertices + volume", lambda: c1_space(s, f0.position, R1).volume)
+    row("C3 exact + vertices + volume", lambda: c3_space(s, f1, R1).volume)
+    ratios = {}
+    for step, n in ((5, 27), (2.5, 75), (1, 363)):
+        R = world_rotations(f0.rotation, euler_grid([-10, -5, -5], [10, 5, 5], [10, step, step]))
+        assert len(R) == n
+        th = row(f"C2 {n} orientations, halfspace (+ volume)",
+                 lambda: c2_space(s, f0.position, R, engine="halfspace").volume)
+        tm = row(f"C2 {n} orientations, manifold3d (+ volume)",
+                 lambda: c2_space(s, f0.position, R, engine="manifold").volume, repeat=max(3, args.repeat // 10))
+        ratios[n] = tm / th
+    print(f"reference workload: {ref * 1e3:.2f} ms")
+    print(f"{'case':45s} {'median ms':>10s} {'x reference':>12s}")
+    for name, t in rows:
+        print(f"{name:45s} {t * 1e3:10.3f} {t / ref:12.4f}")
+    for n, r in ratios.items():
+        print(f"C2 {n} orientations: manifold3d / halfspace = {r:.1f}")
+    return {"reference_s": ref, "rows": rows, "ratios": ratios}
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,80 @@
+"""C2 (paper Eq. CV2): orientation sets with both engines, the paper's discretisation figures,
+and the certified continuous orientation range."""
+import numpy as np
+import pytest
+
+from cspace_gym import OrientationRange, check_viewpoint, euler_grid, world_rotations
+from cspace_gym.spaces import c2_certified, c2_space
+from cspace_gym.spaces.orientation_space import C2_ENGINES
+from cspace_gym.transforms import make_transform
+
+
+def paper_grid(step):
+    """gamma_x, beta_y in [-5, 5] with ``step``; alpha_z in {-10, 0, 10} (paper C2 case)."""
+    return euler_grid([-10, -5, -5], [10, 5, 5], [10, step, step])
+
+
+@pytest.mark.parametrize("step,count", [(5, 27), (2.5, 75)])
+def test_engines_agree(s1, f0, step, count):
+    R = world_rotations(f0.rotation, paper_grid(step))
+    assert len(R) == count
+    vols = {name: c2_space(s1, f0.position, R, engine=name).volume for name in C2_ENGINES}
+    ref = vols["manifold"]
+    for name, v in vols.items():
+        assert v == pytest.approx(ref, rel=1e-6), name
+
+
+def test_engines_agree_on_membership(s1, f1, rng):
+    R = world_rotations(f1.rotation, paper_grid(5))
+    a = c2_space(s1, f1.surface_points, R, engine="halfspace")
+    b = c2_space(s1, f1.surface_points, R, engine="manifold")
+    pts = a.convex.sample(5000, rng)
+    far = np.abs(b.convex.slack(pts)) > 1e-4
+    assert np.array_equal(a.contains(pts[far]), b.contains(pts[far]))
+
+
+def test_paper_discretisation_ratios(s1, f0):
+    """Paper: Vol(1 deg)/Vol(2.5 deg) = 0.9999 and Vol(1 deg)/Vol(5 deg) = 0.9995 (f0, s1, lens)."""
+    vol = {st: c2_space(s1, f0.position, world_rotations(f0.rotation, paper_grid(st))).volume
+           for st in (5, 2.5, 1)}
+    assert vol[1] / vol[2.5] == pytest.approx(0.9999, abs=1e-4)
+    assert vol[1] / vol[5] == pytest.approx(0.9995, abs=2e-4)
+    assert vol[1] < vol[2.5] < vol[5]  # finer sets are more restrictive (Eq. CV2_inequality)
+
+
+def test_unknown_engine(s1, f0):
+    with pytest.raises(ValueError, match="unknown engine"):
+        c2_space(s1, f0.position, np.eye(3)[None], engine="magic")
+
+
+def _all_valid(sensor, feature, positions, R_P, chunk=200_000):
+    """Every (position, rotation) pair passes the pointwise check."""
+    n, m = len(positions), len(R_P)
+    worst = np.inf
+    for i in range(n):
+        T = make_transform(R_P, np.broadcast_to(positions[i], (m, 3)))
+        worst = min(worst, check_viewpoint(sensor, feature, T).margin.min())
+    return worst
+
+
+def test_certified_range_holds_for_every_orientation_inside(s1, f1, rng):
+    """10^4 random orientations of the range: every sampled position (and every extreme
+    viewpoint) of the certified space passes the pointwise check for each of them."""
+    rng_box = OrientationRange(np.array([-10.0, -5.0, -5.0]), np.array([10.0, 5.0, 5.0]))
+    space = c2_certified(s1, f1.surface_points, f1.rotation, rng_box, step=2.5)
+    assert not space.is_empty
+    eulers = rng_box.sample(10_000, rng)
+    R = world_rotations(f1.rotation, eulers)
+    positions = np.vstack([space.vertices, space.sample(40, rng)])
+    assert _all_valid(s1, f1, positions, R) >= 0.0
+
+
+def test_grid_only_space_fails_between_its_orientations(s1, f1, rng):
+    """The paper's warning, measured: the plain (uncertified) C2 of a coarse set has extreme
+    viewpoints that fail for orientations between the set's members."""
+    rng_box = OrientationRange(np.array([-10.0, -5.0, -5.0]), np.array([10.0, 5.0, 5.0]))
+    plain = c2_space(s1, f1.surface_points, world_rotations(f1.rotation, rng_box.grid(5.0)))
+    R = world_rotations(f1.rotation, rng_box.sample(2000, rng))
+    assert _all_valid(s1, f1, plain.vertices, R) < 0.0
+    certified = c2_certified(s1, f1.surface_points, f1.rotation, rng_box, step=5.0)
+    assert certified.volume < plain.volume
