@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import Sequence
+from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
@@ -23,15 +23,32 @@ from .transforms import make_transform
 from .types import BoolArray, FloatArray, Transform, ArrayLike
 
 
+@runtime_checkable
+class Region(Protocol):
+    """A non-polyhedral constraint on positions (e.g. the robot workspace, C8): exact
+    membership, a signed margin (mm, >= 0 inside) and a mesh for volume and export."""
+
+    name: str
+
+    def contains(self, positions: FloatArray) -> BoolArray: ...
+
+    def margin(self, positions: FloatArray) -> FloatArray: ...
+
+    def to_manifold(self, bounds: Polytope):  # -> manifold3d.Manifold within ``bounds``
+        ...
+
+    def translate(self, t: FloatArray) -> "Region": ...
+
+
 @dataclass(frozen=True)
 class CSpace:
     """Arguments:
         convex: the convex part (halfspace form).
         holes: convex sets removed from it (the paper's Boolean difference, Eq. CV6-Difference).
+        regions: further non-polyhedral sets it is intersected with (:class:`Region`).
         rotations: (m, 3, 3) world rotations of the positioning frame the space is valid for.
         frame: name of the positioning frame (``"s1"``, ``"tcp"``, ...).
         label: which constraints it integrates, e.g. ``"C3"``.
-        bounds: optional convex set used only to truncate holes for meshing.
     """
 
     convex: Polytope
@@ -39,18 +56,30 @@ class CSpace:
     frame: str = "s1"
     label: str = "C"
     holes: Sequence[Polytope] = field(default_factory=tuple)
+    regions: Sequence[Region] = field(default_factory=tuple)
     meta: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self):
         R = np.asarray(self.rotations, float).reshape(-1, 3, 3)
         object.__setattr__(self, "rotations", R)
         object.__setattr__(self, "holes", tuple(self.holes))
+        object.__setattr__(self, "regions", tuple(self.regions))
+
+    @property
+    def is_convex(self) -> bool:
+        """True when the space is just its convex part (no holes, no regions)."""
+        return not self.holes and not self.regions
 
     # ------------------------------------------------------------------ membership
     def contains(self, positions: ArrayLike, tol: float = 0.0) -> BoolArray:
         """Vectorised membership of positioning-frame positions (n, 3)."""
         p = np.atleast_2d(np.asarray(positions, float))
         inside = self.convex.contains(p, tol)
+        for region in self.regions:
+            idx = np.flatnonzero(inside)
+            if len(idx) == 0:
+                break
+            inside[idx[~region.contains(p[idx])]] = False
         for hole in self.holes:
             idx = np.flatnonzero(inside)
             if len(idx) == 0:
@@ -63,6 +92,8 @@ class CSpace:
         the nearest facet plane; a hole contributes minus its own margin."""
         p = np.atleast_2d(np.asarray(positions, float))
         m = self.convex.slack(p)
+        for region in self.regions:
+            m = np.minimum(m, region.margin(p))
         for hole in self.holes:
             m = np.minimum(m, -hole.slack(p))
         return m
@@ -70,12 +101,12 @@ class CSpace:
     # ------------------------------------------------------------------ geometry
     @property
     def is_empty(self) -> bool:
-        return self.volume <= 0.0 if self.holes else self.convex.is_empty
+        return self.convex.is_empty if self.is_convex else self.volume <= 0.0
 
     @property
     def vertices(self) -> FloatArray:
         """Vertices of the convex part: the extreme viewpoints (paper Alg. 1)."""
-        return self.convex.vertices if not self.holes else self.mesh_vertices
+        return self.convex.vertices if self.is_convex else self.mesh_vertices
 
     @cached_property
     def _mesh(self):
@@ -89,8 +120,8 @@ class CSpace:
 
     @cached_property
     def volume(self) -> float:
-        """Volume in mm^3 (exact for the convex part; mesh Boolean with holes)."""
-        if not self.holes:
+        """Volume in mm^3 (exact for the convex part; mesh Booleans otherwise)."""
+        if self.is_convex:
             return self.convex.volume
         from .mesh import mesh_volume
 
@@ -100,7 +131,7 @@ class CSpace:
         """The space as a ``trimesh.Trimesh`` (watertight)."""
         import trimesh
 
-        V, F = self._mesh if self.holes else self.convex.triangles
+        V, F = self.convex.triangles if self.is_convex else self._mesh
         return trimesh.Trimesh(V, F, process=False)
 
     def export(self, path: str) -> None:
@@ -117,7 +148,7 @@ class CSpace:
         """``n`` positions uniform in volume (rejection of holes)."""
         if self.convex.is_empty:
             raise ValueError(f"CSpace.sample: {self.label} is empty")
-        if not self.holes:
+        if self.is_convex:
             return self.convex.sample(n, rng)
         out, have = [], 0
         for _ in range(max_rounds):
@@ -153,7 +184,8 @@ class CSpace:
             conv.with_interior_hint(hint)
         return CSpace(conv, np.concatenate([self.rotations] + [o.rotations for o in others]), self.frame,
                       label or "∩".join([self.label] + [o.label for o in others]),
-                      self.holes + sum((tuple(o.holes) for o in others), ()))
+                      self.holes + sum((tuple(o.holes) for o in others), ()),
+                      self.regions + sum((tuple(o.regions) for o in others), ()))
 
     def subtract(self, *holes: Polytope, label: str | None = None) -> "CSpace":
         return replace(self, holes=self.holes + tuple(holes), label=label or self.label)
@@ -163,8 +195,12 @@ class CSpace:
         (paper Alg. CV7 step 4; valid for a single orientation)."""
         t = np.asarray(t, float)
         return replace(self, convex=self.convex.translate(t), holes=tuple(h.translate(t) for h in self.holes),
-                       frame=frame)
+                       regions=tuple(r.translate(t) for r in self.regions), frame=frame)
+
+    def restrict(self, *regions: Region, label: str | None = None) -> "CSpace":
+        """Intersect with non-polyhedral regions (e.g. the robot workspace)."""
+        return replace(self, regions=self.regions + tuple(regions), label=label or self.label)
 
     def __repr__(self) -> str:
         return (f"CSpace({self.label}, frame={self.frame!r}, rows={len(self.convex.A)}, "
-                f"holes={len(self.holes)}, orientations={len(self.rotations)})")
+                f"holes={len(self.holes)}, regions={len(self.regions)}, orientations={len(self.rotations)})")

@@ -44,11 +44,14 @@ def _bounds_box(poly: Polytope, pad: float = 1.0) -> Polytope:
 
 
 def cspace_mesh(space) -> tuple[FloatArray, np.ndarray]:
-    """Mesh of ``convex \\ union(holes)``; holes are first truncated to the convex part's
+    """Mesh of ``(convex ∩ regions) \\ union(holes)``; holes are first truncated to the convex part's
     bounding box so that unbounded-looking shadows stay small."""
     if space.convex.is_empty:
         return np.zeros((0, 3)), np.zeros((0, 3), int)
     base = polytope_manifold(space.convex, f"{space.label} convex part")
+    if space.regions:
+        parts = [base] + [r.to_manifold(space.convex) for r in space.regions]
+        base = manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Intersect)
     if not space.holes:
         return from_manifold(base)
     box = _bounds_box(space.convex)
