@@ -182,7 +182,8 @@ class CSpace:
         hint = self.convex.__dict__.get("_hint")
         if hint is not None:
             conv.with_interior_hint(hint)
-        return CSpace(conv, np.concatenate([self.rotations] + [o.rotations for o in others]), self.frame,
+        return CSpace(conv, _unique_rotations(np.concatenate([self.rotations] + [o.rotations for o in others])),
+                      self.frame,
                       label or "∩".join([self.label] + [o.label for o in others]),
                       self.holes + sum((tuple(o.holes) for o in others), ()),
                       self.regions + sum((tuple(o.regions) for o in others), ()))
@@ -204,3 +205,9 @@ class CSpace:
     def __repr__(self) -> str:
         return (f"CSpace({self.label}, frame={self.frame!r}, rows={len(self.convex.A)}, "
                 f"holes={len(self.holes)}, regions={len(self.regions)}, orientations={len(self.rotations)})")
+
+
+def _unique_rotations(R: FloatArray) -> FloatArray:
+    """Rotations without repeats (first occurrence order)."""
+    _, idx = np.unique(np.round(R.reshape(len(R), 9), 12), axis=0, return_index=True)
+    return R[np.sort(idx)]

@@ -72,6 +72,20 @@ def c2_space(sensor: Sensor, points: ArrayLike, rotations: ArrayLike, *, device:
     return C2_ENGINES[engine](spaces)
 
 
+def certification_tightening(sensor: Sensor, device: str, frame: str | None, theta: float,
+                             kinematic_error: ArrayLike | None = None) -> float:
+    """Margin (mm) by which every halfspace of ``device`` is lowered so that a space built on
+    a grid whose cells deviate by at most ``theta`` radians holds for the whole range."""
+    geo = frame_geometry(sensor, device, frame)
+    # farthest frustum vertex from the positioning frame origin (at -c in the device frame)
+    r_max = float(np.linalg.norm(geo.device.frustum.vertices + geo.c, axis=1).max())
+    tighten = theta * r_max
+    if kinematic_error is not None:
+        # the error box turns with the sensor: its support grows by at most theta * |e|
+        tighten += theta * float(np.linalg.norm(kinematic_error))
+    return tighten
+
+
 def c2_certified(sensor: Sensor, points: ArrayLike, R_frame: ArrayLike, orientations: OrientationRange,
                  step: float = 2.5, *, device: str | None = None, frame: str | None = None,
                  accuracy: bool = False, kinematic_error: ArrayLike | None = None) -> CSpace:
@@ -80,14 +94,8 @@ def c2_certified(sensor: Sensor, points: ArrayLike, R_frame: ArrayLike, orientat
     device = sensor.reference if device is None else device
     eulers = orientations.grid(step)
     R = world_rotations(R_frame, eulers)
-    geo = frame_geometry(sensor, device, frame)
-    # farthest frustum vertex from the positioning frame origin (at -c in the device frame)
-    r_max = float(np.linalg.norm(geo.device.frustum.vertices + geo.c, axis=1).max())
     theta = orientations.cell_deviation(step)
-    tighten = theta * r_max
-    if kinematic_error is not None:
-        # the error box turns with the sensor: its support grows by at most theta * |e|
-        tighten += theta * float(np.linalg.norm(kinematic_error))
+    tighten = certification_tightening(sensor, device, frame, theta, kinematic_error)
     space = device_space(sensor, device, points, R, frame=frame, accuracy=accuracy,
                          kinematic_error=kinematic_error, tighten=tighten, label="C2 (certified)")
     space.meta.update({"range": orientations, "step": step, "theta_rad": theta, "tighten_mm": tighten,

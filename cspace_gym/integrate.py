@@ -1,0 +1,225 @@
+"""The paper's integration strategy (Alg. "Strategy for the integration of viewpoint
+constraints"): the joint C-space of a sensor, a set of features and an orientation (or an
+orientation set / certified range), for every imaging device, with a per-constraint timing
+and volume breakdown.
+
+Order (each step's space contains the previous step's rows, so the breakdown shows what each
+constraint takes away):
+
+====  =======================================================================================
+C1    frustum + feature positions, reference device, first orientation (Eq. C-C-1)
+C2    every orientation of the set (Eq. CV2; certified tightening for a range) + max incidence
+C3    every surface point of every feature (Eq. CV3; all features at once is C9, Alg. CV9)
+C4    kinematic error erosion (exact), when the sensor has an error box
+C5    depth limits of the reference device (sensor accuracy), when it has limits
+C7    every other imaging device with its own C3-C5 (Alg. CV7, any number of devices)
+C8    robot workspace (Eq. CV8), when a robot is given
+C6    occlusion for every device (Alg. CV6, last as the paper recommends; Eq. CV6-Difference)
+====  =======================================================================================
+
+An empty joint space is a normal result: :attr:`Integration.emptied_by` names the constraint
+that emptied it and later steps are not computed.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .bodies import Body
+from .cspace import CSpace
+from .feature import Feature
+from .orientation import OrientationRange
+from .sensor import Sensor
+from .spaces.occlusion import c6_space
+from .spaces.orientation_space import certification_tightening
+from .spaces.viewing import device_space
+from .transforms import incidence_angle, invert
+from .types import ArrayLike, FloatArray
+
+
+@dataclass
+class Step:
+    """One row of the breakdown: the joint space after adding ``constraint``."""
+
+    constraint: str
+    description: str
+    seconds: float
+    volume_mm3: float | None
+    empty: bool
+
+
+@dataclass
+class Integration:
+    """Result of :func:`integrate`."""
+
+    features: tuple[str, ...]
+    frame: str
+    rotations: FloatArray
+    steps: list[Step]
+    emptied_by: str | None
+    seconds: float
+    spaces: dict[str, CSpace] = field(default_factory=dict)
+    _recompute: Callable[[str], CSpace] | None = field(default=None, repr=False)
+
+    @property
+    def is_empty(self) -> bool:
+        return self.emptied_by is not None
+
+    def space(self, frame: str | None = None) -> CSpace:
+        """The joint space for positioning frame ``frame`` (default: the integration's)."""
+        frame = self.frame if frame is None else frame
+        if frame not in self.spaces:
+            if self._recompute is None:
+                raise KeyError(f"no joint space for frame {frame!r}")
+            self.spaces[frame] = self._recompute(frame)
+        return self.spaces[frame]
+
+    @property
+    def volume(self) -> float:
+        return 0.0 if self.is_empty else self.space().volume
+
+    def table(self) -> str:
+        lines = [f"{'step':5s} {'constraint':52s} {'time ms':>9s} {'volume mm^3':>14s}"]
+        for s in self.steps:
+            vol = "empty" if s.empty else ("-" if s.volume_mm3 is None else f"{s.volume_mm3:14.4g}")
+            lines.append(f"{s.constraint:5s} {s.description:52s} {s.seconds * 1e3:9.2f} {vol:>14s}")
+        lines.append(f"{'':5s} {'total':52s} {self.seconds * 1e3:9.2f}")
+        if self.is_empty:
+            lines.append(f"joint space is EMPTY: emptied by {self.emptied_by}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        return {"features": list(self.features), "frame": self.frame, "empty": self.is_empty,
+                "emptied_by": self.emptied_by, "seconds": self.seconds,
+                "volume_mm3": self.volume,
+                "steps": [{"constraint": s.constraint, "description": s.description, "seconds": s.seconds,
+                           "volume_mm3": s.volume_mm3, "empty": s.empty} for s in self.steps]}
+
+
+def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike, *,
+              bodies: Sequence[Body] = (), robot=None, frame: str | None = None,
+              devices: Sequence[str] | None = None, kinematic_error: ArrayLike | None | bool = True,
+              occlusion: str | None = "exact", ray_step_deg: float = 0.5, surface_tolerance: float = 0.5,
+              certify: tuple[OrientationRange, float] | None = None, volumes: bool = True) -> Integration:
+    """Joint C-space of ``features`` for every device, positioning frame ``frame``.
+
+    Arguments:
+        sensor, features: the sensor and the features to acquire at once.
+        rotations: (m, 3, 3) world rotations of the reference device (one, a set, or the grid
+            of a certified range).
+        bodies: occluding bodies (object, occluders) for C6.
+        robot: a :class:`~cspace_gym.robot.RobotModel` for C8 (None: no workspace constraint).
+        frame: positioning frame (default the reference device).
+        devices: imaging devices that must see every feature (default all).
+        kinematic_error: True uses the sensor's error box, None/False none, or an explicit box.
+        occlusion: ``"exact"``, ``"paper"`` or None (no C6).
+        certify: ``(OrientationRange, step)`` when ``rotations`` is the grid of that range: the
+            space is tightened to hold for every orientation of the range.
+        volumes: compute each step's volume for the breakdown (outside the timings).
+    """
+    feats = list(features)
+    if not feats:
+        raise ValueError("integrate: at least one feature is required")
+    R = np.asarray(rotations, float).reshape(-1, 3, 3)
+    devs = sensor.device_names if devices is None else list(devices)
+    ref = sensor.reference
+    if ref not in devs:
+        devs = [ref] + devs
+    err = sensor.kinematic_error if kinematic_error is True else (None if kinematic_error is False else kinematic_error)
+    origins = np.array([f.position for f in feats])
+    points = np.vstack([f.surface_points for f in feats])
+    theta = certify[0].cell_deviation(certify[1]) if certify is not None else 0.0
+
+    def run(pframe: str | None, record: bool) -> tuple[CSpace | None, list[Step], str | None, float]:
+        steps: list[Step] = []
+        total = 0.0
+        tight = {d: certification_tightening(sensor, d, pframe, theta, err) if theta else 0.0 for d in devs}
+
+        def dev(d, pts, rots, accuracy=False, kin=None, label="C"):
+            return device_space(sensor, d, pts, rots, frame=pframe, accuracy=accuracy, kinematic_error=kin,
+                                tighten=tight[d], label=label)
+
+        ref_dev = sensor.device(ref)
+        plan: list[tuple[str, str, Callable[[CSpace | None], CSpace | None]]] = [
+            ("C1", f"frustum + feature position ({ref}, 1 orientation)", lambda cur: dev(ref, origins, R[:1])),
+            ("C2", f"{len(R)} orientation(s)" + (" certified range" if theta else "") + _incidence_note(sensor, devs),
+             lambda cur: None if not _incidence_ok(sensor, devs, feats, R, np.degrees(theta))
+             else dev(ref, origins, R)),
+            ("C3", f"feature geometry of {len(feats)} feature(s)" + (" (C9)" if len(feats) > 1 else ""),
+             lambda cur: dev(ref, points, R)),
+        ]
+        if err is not None:
+            plan.append(("C4", f"kinematic error {np.round(err, 3).tolist()} mm",
+                         lambda cur: dev(ref, points, R, kin=err)))
+        if ref_dev.depth_limits is not None:
+            plan.append(("C5", f"depth limits {ref_dev.depth_limits} ({ref})",
+                         lambda cur: dev(ref, points, R, accuracy=True, kin=err)))
+        others = [d for d in devs if d != ref]
+        if others:
+            plan.append(("C7", f"devices {', '.join(others)} (own C3-C5)",
+                         lambda cur: cur.intersect(*[dev(d, points, R, accuracy=True, kin=err) for d in others],
+                                                   label="C7")))
+        if robot is not None:
+            from .spaces.workspace import c8_space
+
+            plan.append(("C8", f"robot workspace ({robot.workspace[0]})", lambda cur: c8_space(cur, robot, sensor=sensor)))
+        if occlusion and bodies:
+            plan.append(("C6", f"occlusion ({occlusion}), {len(bodies)} bodies, {len(devs)} devices",
+                         lambda cur: c6_space(cur, sensor, feats, bodies, devices=devs, method=occlusion,
+                                              ray_step_deg=ray_step_deg, surface_tolerance=surface_tolerance)))
+        cur: CSpace | None = None
+        for name, desc, fn in plan:
+            t = time.perf_counter()
+            nxt = fn(cur)
+            empty = nxt is None or nxt.convex.is_empty
+            dt = time.perf_counter() - t
+            total += dt
+            vol = None
+            if not empty and (record and volumes or not nxt.is_convex):
+                vol = nxt.volume  # outside the timing; a mesh Boolean decides emptiness with holes
+                empty = vol <= 0.0
+            steps.append(Step(name, desc, dt, vol, empty))
+            if empty:
+                return None, steps, name, total
+            cur = nxt
+        return cur, steps, None, total
+
+    joint, steps, emptied, seconds = run(frame, record=True)
+    pframe = sensor.reference if frame is None else frame
+    result = Integration(tuple(f.name for f in feats), pframe, R, steps, emptied, seconds)
+    if joint is not None:
+        result.spaces[pframe] = joint
+        if len(R) == 1:
+            def recompute(other: str) -> CSpace:
+                T = invert(sensor.frame_offset(pframe)) @ sensor.frame_offset(other)
+                return joint.translated(joint.rotations[0] @ T[:3, 3], other)
+        else:
+            def recompute(other: str) -> CSpace:
+                space, _, _, _ = run(other, record=False)
+                return space
+        result._recompute = recompute
+    return result
+
+
+def _incidence_note(sensor: Sensor, devs: Sequence[str]) -> str:
+    lim = [f"{d} <= {sensor.device(d).max_incidence:g} deg" for d in devs if sensor.device(d).max_incidence]
+    return f", max incidence {', '.join(lim)}" if lim else ""
+
+
+def _incidence_ok(sensor: Sensor, devs: Sequence[str], feats: Sequence[Feature], R: FloatArray,
+                  slack_deg: float = 0.0) -> bool:
+    """Every orientation respects every device's maximal incidence for every feature (C2);
+    ``slack_deg`` is the certified range's cell deviation (an orientation of the range tilts at
+    most that much more than its grid node)."""
+    for d in devs:
+        lim = sensor.device(d).max_incidence
+        if lim is None:
+            continue
+        R_d = R @ sensor.device_in_reference(d)[:3, :3]
+        for f in feats:
+            if np.any(incidence_angle(f.normal, R_d[:, :, 2]) + slack_deg > lim):
+                return False
+    return True
