@@ -1,0 +1,305 @@
+"""C6: the occlusion space (paper subsection "Occlusion Space", Alg. "Characterization of the
+occlusion space" and appendix Alg. "Computation of View Rays"), removed from the C-space of the
+other constraints by the Boolean difference of Eq. CV6-Difference,
+``C = (cap_{i != 6} C_i) \\ C6^occl``.
+
+Two methods, :data:`OCCLUSION_METHODS`:
+
+``"exact"`` (default, beyond the paper)
+    For a surface point g and a convex piece K of a body, the device origins o whose line of
+    sight [g, o] crosses K form the *shadow* ``S = {g + t (q - g) : q in K, t >= 1}``, which is
+    convex. Truncated at t <= T it is exactly ``hull(K u {g + T (q_i - g)})`` over the piece's
+    vertices q_i; T is chosen so that every shadow point inside the bounding ball (centre c,
+    radius r) of the device-origin region has t <= T: since |q - g| >= dist(g, K) >= the
+    largest halfspace violation v of g, ``T = (|c - g| + r) / v``. Hulls are built with scipy
+    (qhull), never with manifold3d (elalish/manifold #1785). With the device at ``p + R_P t_P_d``
+    for positioning-frame position p and rotation R_P, the hole in positioning-frame
+    coordinates is ``S - R_P t_P_d``; for a space valid for several rotations the holes of
+    all rotations are removed (the space must be occlusion-free for each). Every surface point
+    of every feature, every piece and every imaging device contributes (a bistatic sensor
+    needs free sight from camera and projector). Shadows that cannot meet the region (cone
+    and distance test on bounding spheres, then the hull's facets against the ball) are
+    skipped.
+``"paper"``
+    The paper's Alg. CV6: a grid of view rays from each surface point, step ``ray_step_deg``
+    in two angles about the device's x and y axes, spanning the aperture of the C-space (the
+    directions from g to the convex part's vertices, appendix "Computation of View Rays");
+    first hits on each body by ray casting (trimesh + embree); each hit q is pushed beyond the
+    C-space to ``q* = g + t (q - g)``; one convex hull of all q and q* per body (and device and
+    rotation); their union is C6. It misses occluded positions between rays (the paper's
+    discussion); the miss rate is measured in ``tests/test_occlusion.py``.
+
+The surface a feature lies on. A body that *carries* a surface point g (g inside it or within
+``surface_tolerance`` mm of its surface, e.g. the object the feature is on) would otherwise
+hide g from everywhere. For such a body g is lifted to ``g + surface_tolerance * n`` (n the
+feature normal) in both methods and in :func:`line_of_sight_clear`. A convex piece that still
+contains the lifted point (a conservatively inflated piece) is clipped by the feature's
+tangent plane ``n . (x - g) <= 0``; a lifted point inside the body's mesh itself (a point
+buried deeper than the tolerance) is hidden from everywhere (the whole convex part is a hole).
+
+Degenerate hulls. A flat (coplanar or collinear) point set, e.g. a flat piece seen edge-on or
+a paper hull from two hits, is thickened by :data:`FLAT_THICKNESS` mm along its degenerate
+directions (a superset, so conservative); a single point gives no hole.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Sequence
+
+import numpy as np
+
+from ..bodies import Body, ray_backend
+from ..check import device_poses
+from ..cspace import CSpace
+from ..feature import Feature
+from ..polytope import Polytope
+from ..sensor import Sensor
+from ..types import ArrayLike, BoolArray, FloatArray
+from .viewing import frame_geometry
+
+#: Thickness (mm) given to flat point sets before their hull is built.
+FLAT_THICKNESS = 1e-3
+EMBREE = "trimesh.ray.ray_pyembree.RayMeshIntersector"
+
+
+# ---------------------------------------------------------------------------- geometry
+def hull_or_thickened(points: ArrayLike) -> Polytope | None:
+    """qhull hull of points; flat sets thickened by FLAT_THICKNESS (see module doc);
+    ``None`` for fewer than two distinct points."""
+    pts = np.asarray(points, float).reshape(-1, 3)
+    if len(pts) >= 4:
+        try:
+            return Polytope.from_points(pts)
+        except ValueError:
+            pass
+    centred = pts - pts.mean(axis=0)
+    _, s, Vt = np.linalg.svd(centred, full_matrices=True)
+    s = np.concatenate([s, np.zeros(3 - len(s))])
+    flat = s <= 1e-9 * max(s[0], 1e-300)
+    if s[0] <= 1e-12:
+        return None
+    extra = [pts]
+    for v in Vt[flat]:
+        extra = [e + sgn * (FLAT_THICKNESS / 2) * v for e in extra for sgn in (-1.0, 1.0)]
+    return Polytope.from_points(np.vstack(extra))
+
+
+def shadow_polytope(g: ArrayLike, vertices: ArrayLike, reach: float) -> Polytope | None:
+    """``hull(K u {g + reach (q_i - g)})``: the device origins within parameter ``t <= reach``
+    whose sight line to ``g`` crosses the convex hull K of ``vertices``."""
+    g = np.asarray(g, float)
+    Q = np.asarray(vertices, float).reshape(-1, 3)
+    return hull_or_thickened(np.vstack([Q, g + reach * (Q - g)]))
+
+
+def _ball(poly: Polytope) -> tuple[FloatArray, float]:
+    V = poly.vertices
+    c = (V.min(axis=0) + V.max(axis=0)) / 2
+    return c, float(np.max(np.linalg.norm(V - c, axis=1)))
+
+
+def _can_meet(g, Q, c, r) -> bool:
+    """Cheap test: can the cone from g through the piece's bounding sphere, beyond the piece,
+    meet the ball (c, r)?"""
+    u, m = c - g, Q.mean(axis=0)
+    rho = float(np.max(np.linalg.norm(Q - m, axis=1)))
+    e = m - g
+    D, E = float(np.linalg.norm(u)), float(np.linalg.norm(e))
+    if D <= r or E <= rho:
+        return True
+    if E - rho > D + r:              # the piece lies entirely beyond the region
+        return False
+    cosang = float(u @ e) / (D * E)
+    return np.arccos(np.clip(cosang, -1, 1)) <= np.arcsin(min(1.0, r / D)) + np.arcsin(min(1.0, rho / E)) + 1e-9
+
+
+def _settings(space: CSpace, sensor: Sensor, devices):
+    """(device, R_P, R_d, offset) per device and rotation: device origin = position + offset."""
+    names = sensor.device_names if devices is None else list(devices)
+    out = []
+    for name in names:
+        geo = frame_geometry(sensor, name, space.frame)
+        for R_P in space.rotations:
+            out.append((name, R_P, R_P @ geo.R_P_d, R_P @ geo.t_P_d))
+    return out
+
+
+def _surface(features, bodies, tol):
+    """Per body and surface point: (g_eff, g, normal, carried, buried)."""
+    feats = [features] if isinstance(features, Feature) else list(features)
+    if tol < 0 or not np.isfinite(tol):
+        raise ValueError(f"occlusion: surface_tolerance must be finite and >= 0, got {tol}")
+    out = {}
+    for body in bodies:
+        if not isinstance(body, Body):
+            raise ValueError(f"occlusion: bodies must be cspace_gym.bodies.Body, got {type(body).__name__}")
+        rows = []
+        for f in feats:
+            G = f.surface_points
+            carried = body.carries(G, tol)
+            lifted = G + tol * f.normal
+            buried = np.zeros(len(G), bool)
+            if carried.any():
+                buried[carried] = body.contains(lifted[carried])
+            for k, g in enumerate(G):
+                rows.append((lifted[k] if carried[k] else g, g, f.normal, bool(carried[k]), bool(buried[k])))
+        out[body.name] = rows
+    return out
+
+
+# ---------------------------------------------------------------------------- methods
+def _exact_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, info):
+    c0, r = _ball(space.convex)
+    settings = _settings(space, sensor, devices)
+    holes, skipped, clipped = [], 0, 0
+    surf = _surface(features, bodies, tol)
+    for body in bodies:
+        for g_eff, g, n, carried, buried in surf[body.name]:
+            if buried:
+                holes.append(space.convex)
+                continue
+            for P, Q in zip(body.piece_polytopes, body.pieces):
+                v = -float(P.slack(g_eff)[0])
+                if v <= 1e-9:                       # the (lifted) point is inside the piece
+                    if not carried or tol <= 0:
+                        raise ValueError(f"occlusion: surface point {np.round(g, 6).tolist()} lies in a convex piece "
+                                         f"of body {body.name} but not on its surface")
+                    P = P.intersect(Polytope(n[None], [n @ g]))
+                    clipped += 1
+                    if P.is_empty:
+                        continue
+                    Q, v = P.vertices, -float(P.slack(g_eff)[0])
+                for _, _, _, off in settings:
+                    c = c0 + off
+                    if not _can_meet(g_eff, Q, c, r):
+                        skipped += 1
+                        continue
+                    T = max(1.0, (np.linalg.norm(c - g_eff) + r) / v) * (1 + 1e-6) + 1e-6
+                    S = shadow_polytope(g_eff, Q, T)
+                    if S is None or S.slack(c)[0] < -r:
+                        skipped += 1
+                        continue
+                    holes.append(S.translate(-off))
+    info.update(shadows=len(holes), skipped=skipped, clipped=clipped)
+    return holes
+
+
+def _grid_directions(g, V, R_d, step):
+    """Unit view-ray directions from g over the aperture of the vertices V (appendix
+    "Computation of View Rays"): angles about the device x and y axes, around -z_d."""
+    u, v, w = R_d[:, 0], R_d[:, 1], -R_d[:, 2]
+    d = V - g
+    ax = np.degrees(np.arctan2(d @ u, d @ w))
+    ay = np.degrees(np.arctan2(d @ v, d @ w))
+    lim = 89.0
+    gx = np.arange(max(ax.min(), -lim), min(ax.max(), lim) + step, step)
+    gy = np.arange(max(ay.min(), -lim), min(ay.max(), lim) + step, step)
+    X, Y = np.meshgrid(np.tan(np.radians(gx)), np.tan(np.radians(gy)), indexing="ij")
+    dirs = X.reshape(-1, 1) * u + Y.reshape(-1, 1) * v + w
+    return dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
+
+
+def _paper_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, info):
+    if not ray_step_deg > 0:
+        raise ValueError(f"occlusion: ray_step_deg must be positive, got {ray_step_deg}")
+    c0, r = _ball(space.convex)
+    V0 = space.convex.vertices
+    surf = _surface(features, bodies, tol)
+    holes, rays, hits, backends = [], 0, 0, set()
+    for body in bodies:
+        isect = body.intersector
+        backends.add(ray_backend(isect))
+        for _, _, R_d, off in _settings(space, sensor, devices):
+            c, V = c0 + off, V0 + off
+            pts = []
+            for g_eff, g, n, carried, buried in surf[body.name]:
+                if buried:
+                    holes.append(space.convex)
+                    continue
+                dirs = _grid_directions(g_eff, V, R_d, ray_step_deg)
+                rays += len(dirs)
+                loc, _, _ = isect.intersects_location(np.broadcast_to(g_eff, dirs.shape), dirs, multiple_hits=False)
+                if len(loc) == 0:
+                    continue
+                hits += len(loc)
+                dist = np.linalg.norm(loc - g_eff, axis=1)
+                t = (np.linalg.norm(c - g_eff) + r) / np.maximum(dist, 1e-12) * (1 + 1e-6)
+                pts += [loc, g_eff + t[:, None] * (loc - g_eff)]      # Q and Q* (Alg. CV6 steps 2-4)
+            if pts:
+                H = hull_or_thickened(np.vstack(pts))                  # step 5
+                if H is not None:
+                    holes.append(H.translate(-off))
+    info.update(rays=rays, hits=hits, hulls=len(holes), ray_backend=sorted(backends))
+    if backends - {EMBREE}:
+        import warnings
+
+        warnings.warn(f"occlusion (paper): ray casting ran on {sorted(backends)}, not embree", RuntimeWarning)
+    return holes
+
+
+OCCLUSION_METHODS = {"exact": _exact_holes, "paper": _paper_holes}
+
+
+# ---------------------------------------------------------------------------- public API
+def occlusion_holes(space: CSpace, sensor: Sensor, features: Feature | Sequence[Feature], bodies: Sequence[Body], *,
+                    devices: Sequence[str] | None = None, method: str = "exact", ray_step_deg: float = 0.5,
+                    surface_tolerance: float = 0.5, info: dict | None = None) -> list[Polytope]:
+    """The occlusion space C6^occl(f, C, R, K) (paper Eq. CV3-1) as a list of convex holes in
+    the positioning frame of ``space``, for all imaging devices ``devices`` (default all),
+    every surface point of ``features`` and every body. ``method``: ``"exact"`` (shadow
+    volumes) or ``"paper"`` (Alg. CV6 ray grid, ``ray_step_deg``). ``info``, when given, is
+    filled with counts (shadows, skipped, rays, hits) and the ray backend that ran."""
+    if method not in OCCLUSION_METHODS:
+        raise ValueError(f"occlusion: method must be one of {sorted(OCCLUSION_METHODS)}, got {method!r}")
+    info = {} if info is None else info
+    info["method"] = method
+    bodies = list(bodies)
+    if not bodies or space.convex.is_empty:
+        return []
+    return OCCLUSION_METHODS[method](space, sensor, features, bodies, devices, ray_step_deg,
+                                     float(surface_tolerance), info)
+
+
+def c6_space(space: CSpace, sensor: Sensor, features: Feature | Sequence[Feature], bodies: Sequence[Body], *,
+             devices: Sequence[str] | None = None, method: str = "exact", ray_step_deg: float = 0.5,
+             surface_tolerance: float = 0.5) -> CSpace:
+    """``space \\ C6^occl`` (Eq. CV6-Difference, Alg. CV6 step 8), labelled ``"C6"``; the
+    holes' provenance is in ``meta["occlusion"]``."""
+    info: dict = {}
+    holes = occlusion_holes(space, sensor, features, bodies, devices=devices, method=method,
+                            ray_step_deg=ray_step_deg, surface_tolerance=surface_tolerance, info=info)
+    out = space.subtract(*holes, label="C6")
+    return replace(out, meta={**space.meta, "occlusion": info})
+
+
+def line_of_sight_clear(sensor: Sensor, features: Feature | Sequence[Feature], poses: ArrayLike,
+                        bodies: Sequence[Body], *, frame: str | None = None, devices: Sequence[str] | None = None,
+                        surface_tolerance: float = 0.5, per_device: bool = False
+                        ) -> BoolArray | tuple[BoolArray, dict[str, BoolArray]]:
+    """Ground truth by ray casting (trimesh + embree): for each (n, 4, 4) positioning-frame
+    pose, is the segment from every device origin to every surface point free of every body?
+    A hit counts when it lies strictly between the (lifted, for a carrying body) surface
+    point and the device origin. With ``per_device`` also returns ``{device: clear}``."""
+    P = np.asarray(poses, float).reshape(-1, 4, 4)
+    names = sensor.device_names if devices is None else list(devices)
+    bodies = list(bodies)
+    surf = _surface(features, bodies, float(surface_tolerance))
+    result = {}
+    for name in names:
+        o = device_poses(sensor, P, frame, name)[:, :3, 3]
+        clear = np.ones(len(P), bool)
+        for body in bodies:
+            for g_eff, *_, buried in surf[body.name]:
+                if buried:
+                    clear[:] = False
+                    continue
+                d = o - g_eff
+                L = np.linalg.norm(d, axis=1)
+                loc, idx, _ = body.intersector.intersects_location(np.broadcast_to(g_eff, d.shape), d,
+                                                                   multiple_hits=False)
+                if len(idx):
+                    dist = np.linalg.norm(loc - g_eff, axis=1)
+                    clear[idx[dist < L[idx]]] = False
+        result[name] = clear
+    allclear = np.logical_and.reduce(list(result.values())) if result else np.ones(len(P), bool)
+    return (allclear, result) if per_device else allclear
