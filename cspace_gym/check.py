@@ -10,7 +10,10 @@ Constraint keys (per device ``d``):
 ``frustum[d]`` every surface point inside d's frustum (C1/C3);
 ``depth[d]`` inside d's depth limits (C5), when d has limits and ``accuracy`` is on;
 ``kinematic[d]`` still inside after any position error within the kinematic error box (C4);
-``incidence[d]`` incidence angle below the device's maximum (C2), when it has one.
+``incidence[d]`` incidence angle below the device's maximum (C2), when it has one;
+``occlusion[d]`` every line of sight from d to every surface point free of ``bodies`` (C6, by
+ray casting), when bodies are given. Its margin is +1 (clear) or -1 (hidden): ray casting
+gives no distance.
 """
 from __future__ import annotations
 
@@ -42,8 +45,9 @@ class ViewpointCheck:
 
     @property
     def margin(self) -> FloatArray:
-        """Smallest positional margin (mm) over all constraints except incidence."""
-        vals = [v for k, v in self.margins.items() if not k.startswith("incidence")]
+        """Smallest positional margin (mm) over the constraints that have one (all but
+        incidence, in degrees, and occlusion, a +-1 flag)."""
+        vals = [v for k, v in self.margins.items() if not k.startswith(("incidence", "occlusion"))]
         return np.min(vals, axis=0)
 
     def violated(self, i: int = 0) -> list[str]:
@@ -61,7 +65,8 @@ def device_poses(sensor: Sensor, poses: ArrayLike, frame: str | None = None, dev
 
 def check_viewpoint(sensor: Sensor, features: Feature | Sequence[Feature], poses: ArrayLike, *,
                     frame: str | None = None, devices: Sequence[str] | None = None, accuracy: bool = True,
-                    kinematic_error: ArrayLike | None = None, incidence: bool = True) -> ViewpointCheck:
+                    kinematic_error: ArrayLike | None = None, incidence: bool = True,
+                    bodies: Sequence | None = None, surface_tolerance: float = 0.5) -> ViewpointCheck:
     """Check one pose (4x4) or a batch (n, 4, 4) of the positioning frame ``frame``.
 
     Arguments:
@@ -72,6 +77,8 @@ def check_viewpoint(sensor: Sensor, features: Feature | Sequence[Feature], poses
         kinematic_error: per-axis error box half widths (mm, reference device axes); defaults
             to none (pass ``sensor.kinematic_error`` to include C4).
         incidence: test each device's maximal incidence angle, where it has one.
+        bodies: occluding bodies (:class:`cspace_gym.bodies.Body`) for the occlusion test.
+        surface_tolerance: see :mod:`cspace_gym.spaces.occlusion`.
     """
     feats = [features] if isinstance(features, Feature) else list(features)
     pts = np.vstack([f.surface_points for f in feats])
@@ -100,4 +107,11 @@ def check_viewpoint(sensor: Sensor, features: Feature | Sequence[Feature], poses
         if incidence and dev.max_incidence is not None:
             ang = np.stack([incidence_angle(f.normal, R[:, :, 2]) for f in feats], 1)   # (n, features)
             out.margins[f"incidence[{name}]"] = dev.max_incidence - ang.max(axis=1)
+    if bodies:
+        from .spaces.occlusion import line_of_sight_clear
+
+        _, per = line_of_sight_clear(sensor, feats, P, list(bodies), frame=frame, devices=devices,
+                                     surface_tolerance=surface_tolerance, per_device=True)
+        for name, clear in per.items():
+            out.margins[f"occlusion[{name}]"] = np.where(clear, 1.0, -1.0)
     return out

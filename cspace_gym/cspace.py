@@ -189,18 +189,18 @@ class CSpace:
                       self.regions + sum((tuple(o.regions) for o in others), ()))
 
     def subtract(self, *holes: Polytope, label: str | None = None) -> "CSpace":
-        return replace(self, holes=self.holes + tuple(holes), label=label or self.label)
+        return replace(self, holes=self.holes + tuple(holes), label=label or self.label, meta=dict(self.meta))
 
     def translated(self, t: ArrayLike, frame: str) -> "CSpace":
         """The space of another positioning frame rigidly offset by world vector ``t``
         (paper Alg. CV7 step 4; valid for a single orientation)."""
         t = np.asarray(t, float)
         return replace(self, convex=self.convex.translate(t), holes=tuple(h.translate(t) for h in self.holes),
-                       regions=tuple(r.translate(t) for r in self.regions), frame=frame)
+                       regions=tuple(r.translate(t) for r in self.regions), frame=frame, meta=dict(self.meta))
 
     def restrict(self, *regions: Region, label: str | None = None) -> "CSpace":
         """Intersect with non-polyhedral regions (e.g. the robot workspace)."""
-        return replace(self, regions=self.regions + tuple(regions), label=label or self.label)
+        return replace(self, regions=self.regions + tuple(regions), label=label or self.label, meta=dict(self.meta))
 
     def __repr__(self) -> str:
         return (f"CSpace({self.label}, frame={self.frame!r}, rows={len(self.convex.A)}, "

@@ -113,3 +113,18 @@ def test_incidence_constraint():
         chk = check_viewpoint(s, f, make_transform(R, p))
         assert chk.constraints["incidence[s1]"][0] == ok
         assert chk.margins["incidence[s1]"][0] == pytest.approx(45 - beta)
+
+
+def test_check_reports_occlusion_per_device(f1):
+    """C6 in the pointwise check: a box on the camera's line of sight hides f1 from s1 only."""
+    import trimesh
+
+    from cspace_gym.bodies import make_body
+
+    s = comet_pro_ae()
+    R = world_rotations(f1.rotation, [[0, 0, 0]])[0]
+    T = make_transform(R, [0, 0, 600])
+    box = make_body("box", trimesh.creation.box([40, 40, 10]).apply_translation([0, 0, 300]))
+    chk = check_viewpoint(s, f1, T, bodies=[box])
+    assert chk.violated(0) == ["occlusion[s1]"]
+    assert check_viewpoint(s, f1, T).ok[0]
