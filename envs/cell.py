@@ -1,0 +1,298 @@
+"""The simulated cell: a FANUC M-20iA carrying the scene's sensor, built from a
+:class:`cspace_gym.scene.Scene` (the same object the analytic C-space is computed from, so the
+two never disagree about where anything is).
+
+Bodies (all named, see :meth:`Cell.body_names`):
+
+``robot``
+    ``envs/assets/fanuc_m20ia.urdf`` with its base_link at ``scene.robot.base``.
+``sensor:comet`` / ``sensor:bracket`` / ``sensor:rc_visard``
+    The sensor, placed with ``scene.robot.mount`` (reference device lens frame in tool0).
+    Boxes, sized from the devices' transforms (estimates, not datasheet drawings):
+
+    * COMET Pro AE housing, 330 x 150 x 160 mm (x along the image width, z along the viewing
+      direction): x from -70 to +260 mm in the reference (camera s1) lens frame, so that it
+      holds the camera lens at x = 0 and the projector s2 at x = 217 with margin, y +-75 mm,
+      z from -161 to -1 mm: its front face 1 mm *behind* the lens plane, so no frustum (each
+      a pyramid in front of its lens) contains any part of it. Built when the sensor has the
+      COMET's reference device; the projector s2 (lens at z = +8 mm, tilted 20 deg towards the
+      camera) lies inside its outline, with its whole viewing pyramid in z > 8 mm.
+    * rc_visard 65 housing, 230 x 75 x 84 mm (the Roboception datasheet size), when the
+      sensor has s3 (and s4): centred between s3 and s4 (x + 32.5 mm, the 65 mm baseline)
+      in the s3 frame, its front face 1 mm behind the s3 lens plane. With the paper's
+      s1 -> s3 transform (348, -81, 42) mm it sits beside the COMET housing without overlap.
+    * bracket, 60 x 60 mm section (the flange is 62 mm across): from 20 mm in front of the
+      flange face to the COMET housing's back face, along the reference z axis through the
+      tool0 origin (only when tool0 lies behind that face). The 20 mm gap: the URDF's link_4
+      is one r = 90 mm cylinder enveloping the wrist up to 77 mm past J5 (23 mm short of the
+      flange face), so a bracket touching the flange would "collide" with it at every J5
+      bend beyond about 60 deg (measured: -5.6 mm at J5 = 69 deg with 80 mm / 5 mm).
+
+    Attachment: the sensor boxes are static bodies whose poses are *recomputed from the
+    numpy FK after every placement* (:meth:`Cell.place`), not a pybullet constraint (no
+    dynamics is stepped here, so a constraint would only be enforced by stepping; resetting
+    the base pose is exact and costs microseconds).
+``object``, ``occluder:<name>``
+    The scene's object body and occluders (world-frame meshes); convex bodies use their
+    hull as collision shape, non-convex ones the exact triangles.
+``feature:<name>``
+    One thin patch per feature, with its own segmentation id: a planar feature is a square
+    ``max(length, 2)`` mm wide and :data:`PATCH_THICKNESS` mm thick lying *on top of* its
+    plane (so it wins the depth test against the surface it lies on); a convex feature is the
+    solid ``l x l x h`` box of its generalising cube; a concave feature is a patch at its
+    floor (``z = -height``; the object mesh is expected to contain the pocket).
+``floor``
+    A 10 m x 10 m x 20 mm box whose top is the lowest of the robot base plane and the
+    bottoms of the object and occluders. The base_link stands on it, so base_link-floor
+    contact is not a collision.
+
+Collision (:meth:`Cell.collision_free`): the robot's links against every cell body and
+itself (pairs of :data:`envs.fanuc.SELF_COLLISION_EXCLUDE` excluded), and the sensor boxes
+against every cell body and the robot links base_link ... link_4 (link_5 and link_6 carry
+the sensor through the bracket); penetration (signed distance < 0 mm) is a collision.
+
+Units: millimetres, degrees. pybullet is used only through :class:`envs.sim.Simulator`.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from envs import fanuc
+from envs.sim import Simulator, pose_to_pos_quat
+
+URDF = Path(__file__).resolve().parent / "assets" / "fanuc_m20ia.urdf"
+
+#: Thickness (mm) of a planar feature's patch, on top of the feature plane.
+PATCH_THICKNESS = 0.4
+#: Smallest patch side (mm), for point features (length 0).
+MIN_PATCH = 2.0
+#: COMET Pro AE housing in the reference lens frame (mm): (x_min, x_max), (y_min, y_max), (z_min, z_max).
+COMET_BOX = ((-70.0, 260.0), (-75.0, 75.0), (-161.0, -1.0))
+#: rc_visard 65 housing size (mm, W x H x D) and stereo baseline.
+RC_VISARD_SIZE = (230.0, 75.0, 84.0)
+RC_VISARD_BASELINE = 65.0
+#: Bracket cross-section (mm) and gap to the flange face.
+BRACKET_SECTION = 60.0
+BRACKET_GAP = 20.0
+#: Links that carry the sensor: not checked against the sensor boxes.
+SENSOR_CARRIERS = ("link_5", "link_6", "flange", "tool0")
+ROBOT = "robot"
+FLOOR = "floor"
+
+
+def _box_pose(R, lo, hi, T=np.eye(4)):
+    """Pose (in the frame of T) of an axis-aligned box [lo, hi] given in a frame rotated by R."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    P = np.eye(4)
+    P[:3, :3] = R
+    P[:3, 3] = R @ ((lo + hi) / 2)
+    return T @ P, (hi - lo) / 2
+
+
+class Cell:
+    """The simulated cell of a scene. ``sim`` is created (and owned) when not given."""
+
+    def __init__(self, scene, sim: Simulator | None = None):
+        if getattr(scene, "robot", None) is None:
+            raise ValueError(f"scene {getattr(scene, 'name', '?')!r} has no robot: the cell needs "
+                             "robot.base and robot.mount")
+        self.scene = scene
+        self._own_sim = sim is None
+        self.sim = Simulator() if sim is None else sim
+        self._closed = False
+        self.robot = scene.robot
+        self.sensor = scene.sensor
+        self.base = np.asarray(scene.robot.base, float)
+        self.mount = np.asarray(scene.robot.mount, float)
+        self._mount_inv = np.linalg.inv(self.mount)
+        self._base_inv = np.linalg.inv(self.base)
+        self.sim.load_urdf(ROBOT, URDF, self.base)
+        self._robot_links = [n for n in self.sim.link_names(ROBOT)]
+        self._sensor_parts: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # name -> (T_ref_part, half)
+        self._build_sensor()
+        self._cell_bodies: list[str] = []   # everything the robot and the sensor must not hit
+        self.feature_bodies: dict[str, str] = {}
+        for f in scene.features:   # before the object: TinyRenderer draws in creation order
+            self._add_feature(f)     # and the surface behind then fails the depth test early
+        self._add_mesh("object", scene.object_body)
+        for b in scene.occluders:
+            self._add_mesh(f"occluder:{b.name}", b)
+        self._add_floor()
+        self.q = np.zeros(6)
+        self.place(self.q)
+
+    # ------------------------------------------------------------------ construction
+    def _build_sensor(self):
+        names = self.sensor.device_names
+        parts = {}
+        (x0, x1), (y0, y1), (z0, z1) = COMET_BOX
+        parts["sensor:comet"] = _box_pose(np.eye(3), (x0, y0, z0), (x1, y1, z1))
+        tool0_in_ref = self._mount_inv[:3, 3]
+        if tool0_in_ref[2] < z0 - BRACKET_GAP:
+            zt = tool0_in_ref[2] + BRACKET_GAP
+            h = BRACKET_SECTION / 2
+            parts["sensor:bracket"] = _box_pose(np.eye(3), (tool0_in_ref[0] - h, tool0_in_ref[1] - h, zt),
+                                                (tool0_in_ref[0] + h, tool0_in_ref[1] + h, z0))
+        if "s3" in names:
+            T_ref_s3 = self.sensor.device_in_reference("s3")
+            w, hh, d = RC_VISARD_SIZE
+            cx = RC_VISARD_BASELINE / 2
+            parts["sensor:rc_visard"] = _box_pose(np.eye(3), (cx - w / 2, -hh / 2, -1.0 - d),
+                                                  (cx + w / 2, hh / 2, -1.0), T_ref_s3)
+        for name, (T, half) in parts.items():
+            self.sim.create_box(name, half, T, rgba=(0.2, 0.2, 0.22, 1.0))
+        self._sensor_parts = parts
+
+    def _add_mesh(self, name, body, rgba=(0.7, 0.7, 0.75, 1.0)):
+        m = body.mesh
+        self.sim.create_mesh(name, np.asarray(m.vertices, float), np.asarray(m.faces), np.eye(4),
+                             rgba=rgba, concave=not bool(body.convex))
+        self._cell_bodies.append(name)
+
+    def _add_feature(self, f):
+        name = f"feature:{f.name}"
+        side = max(float(f.length), MIN_PATCH)
+        if f.kind == "convex":
+            z_lo, z_hi = 0.0, float(f.height)
+        elif f.kind == "concave":
+            z_lo, z_hi = -float(f.height), -float(f.height) + PATCH_THICKNESS
+        else:
+            z_lo, z_hi = 0.0, PATCH_THICKNESS
+        T, half = _box_pose(np.eye(3), (-side / 2, -side / 2, z_lo), (side / 2, side / 2, z_hi), f.pose)
+        self.sim.create_box(name, half, T, rgba=(0.9, 0.3, 0.1, 1.0))
+        self.feature_bodies[f.name] = name
+        self._cell_bodies.append(name)
+
+    def _add_floor(self):
+        z = self.base[2, 3]
+        for b in (self.scene.object_body, *self.scene.occluders):
+            z = min(z, float(np.asarray(b.mesh.bounds)[0, 2]))
+        T = np.eye(4)
+        T[:3, 3] = (self.base[0, 3], self.base[1, 3], z - 10.0)
+        self.sim.create_box(FLOOR, (5000.0, 5000.0, 10.0), T, rgba=(0.45, 0.45, 0.4, 1.0))
+        self._cell_bodies.append(FLOOR)
+
+    # ------------------------------------------------------------------ extra occluders
+    def add_box(self, name: str, half_extents_mm, pose_mm) -> str:
+        """Add a static box (an extra occluder) that the collision check and the renderer see."""
+        self.sim.create_box(name, half_extents_mm, pose_mm, rgba=(0.3, 0.5, 0.8, 1.0))
+        self._cell_bodies.append(name)
+        return name
+
+    def add_body(self, body, name: str | None = None) -> str:
+        """Add a :class:`cspace_gym.bodies.Body` (world-frame mesh) as an extra occluder."""
+        name = name or f"occluder:{body.name}"
+        self._add_mesh(name, body)
+        return name
+
+    def remove(self, name: str) -> None:
+        """Remove an extra body added by :meth:`add_box` / :meth:`add_body`."""
+        if name in (ROBOT, FLOOR, "object") or name in self._sensor_parts:
+            raise ValueError(f"{name!r} is part of the scene; only added bodies can be removed")
+        self._cell_bodies.remove(name)
+        self.sim.remove_body(name)
+
+    # ------------------------------------------------------------------ state
+    def place(self, q_deg) -> None:
+        """Set the joints (degrees) and move the sensor with the FK of the new joints."""
+        q = np.asarray(q_deg, float).reshape(6)
+        self.sim.set_joint_angles(ROBOT, q)
+        self.q = q.copy()
+        T_ref = self.reached_pose()
+        cli = self.sim.client  # Simulator has no set-pose method for existing bodies (see report)
+        for name, (T_part, _) in self._sensor_parts.items():
+            pos, quat = pose_to_pos_quat(T_ref @ T_part)
+            cli.resetBasePositionAndOrientation(self.sim.body_id(name), pos, quat)
+
+    def reached_pose(self) -> np.ndarray:
+        """World pose (4x4, mm) of the reference device from the FK of the current joints."""
+        return self.base @ fanuc.forward_kinematics(self.q) @ self.mount
+
+    def tool0_target(self, T_ref_world) -> np.ndarray:
+        """tool0 pose in base_link that puts the reference device at ``T_ref_world``."""
+        return self._base_inv @ np.asarray(T_ref_world, float) @ self._mount_inv
+
+    def device_poses(self, T_ref_world=None) -> dict:
+        """World pose of every device for a reference device pose (default: the reached pose)."""
+        T = self.reached_pose() if T_ref_world is None else np.asarray(T_ref_world, float)
+        return {n: T @ self.sensor.device_in_reference(n) for n in self.sensor.device_names}
+
+    # ------------------------------------------------------------------ collision
+    def collisions(self, first_only: bool = False) -> list:
+        """Colliding pairs at the current placement: ((body, link), (body, link | None), mm)."""
+        sim = self.sim
+        out = [c for c in sim.colliding_pairs(ROBOT, self._cell_bodies, first_only=False)
+               if not (c[0][1] == "base_link" and c[1][0] == FLOOR)]
+        if first_only and out:
+            return out[:1]
+        check_links = [n for n in self._robot_links if n not in SENSOR_CARRIERS]
+        for part in self._sensor_parts:
+            for other in self._cell_bodies:
+                d = sim.closest_points_distance(part, other, 0.0)
+                if d < 0.0:
+                    out.append(((part, None), (other, None), d))
+                    if first_only:
+                        return out
+            for link in check_links:
+                d = sim.closest_points_distance(part, ROBOT, 0.0, link_b=link)
+                if d < 0.0:
+                    out.append(((part, None), (ROBOT, link), d))
+                    if first_only:
+                        return out
+        return out
+
+    def collision_free(self) -> bool:
+        return not self.collisions(first_only=True)
+
+    # ------------------------------------------------------------------ IK
+    def solve_ik(self, T_ref_world, q_current=None, max_solutions: int | None = None) -> list:
+        """Collision-free joint vectors (degrees) that put the reference device at
+        ``T_ref_world`` (4x4, mm): analytic OPW IK (:func:`envs.fanuc.inverse_kinematics`) for
+        the tool0 pose ``base^-1 T_ref_world mount^-1``, every solution within the joint
+        limits, ordered by distance to ``q_current`` (default: the current joints), filtered
+        by :meth:`collision_free`. The current placement is restored afterwards."""
+        q0 = self.q.copy()
+        ref = q0 if q_current is None else np.asarray(q_current, float)
+        sols = fanuc.inverse_kinematics(self.tool0_target(T_ref_world), ref)
+        good = []
+        try:
+            for q in sols:
+                self.place(q)
+                if self.collision_free():
+                    good.append(q.copy())
+                    if max_solutions is not None and len(good) >= max_solutions:
+                        break
+        finally:
+            self.place(q0)
+        return good
+
+    def move_to(self, T_ref_world, q_current=None) -> np.ndarray | None:
+        """Place the robot at the nearest collision-free IK solution; None when there is none
+        (the placement is then unchanged)."""
+        sols = self.solve_ik(T_ref_world, q_current, max_solutions=1)
+        if not sols:
+            return None
+        self.place(sols[0])
+        return sols[0]
+
+    # ------------------------------------------------------------------ misc
+    def body_names(self) -> list:
+        return [ROBOT, *self._sensor_parts, *self._cell_bodies]
+
+    def body_count(self) -> int:
+        return self.sim.body_count()
+
+    def close(self) -> None:
+        """Close the simulator if the cell created it; idempotent."""
+        if not self._closed:
+            self._closed = True
+            if self._own_sim:
+                self.sim.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
