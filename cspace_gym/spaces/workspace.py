@@ -1,0 +1,394 @@
+"""C8 robot workspace (paper section "Robot Workspace") as :class:`~cspace_gym.cspace.Region` objects.
+
+Positions are those of the C-space's *positioning frame*; the reference device's origin is
+``position + offset`` (a world vector, zero when the positioning frame is the reference device;
+``-R_ref @ tcp`` for the TCP at a fixed orientation, see :func:`cspace_gym.robot.reference_offset`).
+
+``ShellRegion`` -- the paper's half-sphere: the reference device's origin within r_min..r_max of
+the robot base origin (base_link origin, on the mounting surface) and not below the base plane.
+``contains`` and ``margin`` are exact (the margin is the signed Euclidean distance to the
+boundary). ``to_manifold`` uses two geodesic spheres whose vertices lie on the true spheres
+(inscribed polyhedra); the largest radial deviation is ``ShellRegion.meshing_error`` (mm,
+measured on the generated meshes, 0.14 mm for r = 1800 with the default 256 segments). The mesh
+is only used for volume and export, never for membership.
+
+``KinematicRegion`` -- FANUC M-20iA (OPW geometry, ``cspace_gym.robot.FANUC_M20IA``) at a fixed
+world orientation of the reference device and a known tool0 -> device mount: the positions
+whose wrist centre (J5 axis) is reachable within the J1, J2, J3 limits with |J5| within its
+limit. At a fixed orientation the wrist centre is an affine function of the position
+(:func:`wrist_centre`). In the arm plane of J1 the wrist centre is ``shoulder + c2 u(q2) +
+L u(psi)`` with ``L = sqrt(c3^2 + a2^2)`` and the forearm direction ``psi = q2 - q3 + beta``
+(``beta = atan2(c3, -a2)``); each of the 4 arm branches (J1 front/back x elbow up/down) has a
+closed-form (q1, q2, q3), and |q5| is the angle between the forearm axis and tool0 z. J4 and J6
+span more than 360 deg and never restrict reachability (checked). ``contains`` is exact
+(> 10^6 points/s). ``margin`` is signed and a first-order estimate in mm: per branch the minimum
+of the exact radial reach slack, the J1 slack times the distance to the J1 axis, the J2 slack
+times the shoulder distance and the J3/J5 slacks times L; the maximum over branches. Its sign
+always agrees with ``contains``; its magnitude is not a Euclidean distance.
+
+``KinematicRegion.to_manifold`` revolves the reachable (r, z) cross-section about the J1 axis
+sector by sector: within a sector of constant q1 the reachable set of one elbow branch is the
+injective image of a polygon of (q2, psi) parameters, so its boundary is the image of the
+polygon's boundary (densified to 0.5 deg: chord error < 0.02 mm). When tool0 z is not parallel to
+the J1 axis the J5 limit depends on q1, and sectors of 1 deg use their mid angle (the boundary
+error where J5 binds is the J5-boundary motion over half a sector).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import manifold3d
+import numpy as np
+
+from ..cspace import CSpace
+from ..mesh import polytope_manifold
+from ..polytope import Polytope
+from ..robot import FANUC_M20IA, KinematicConstants, RobotModel, reference_offset
+from ..transforms import invert
+from ..types import ArrayLike, BoolArray, FloatArray
+
+_DENSIFY_DEG = 0.5
+_SECTOR_DEG = 1.0
+
+
+# ============================================================================ shell
+@dataclass(frozen=True)
+class ShellRegion:
+    """Half-spherical shell r_min <= |p + offset - centre| <= r_max, (p + offset - centre) . up >= 0."""
+
+    r_min: float
+    r_max: float
+    centre: FloatArray = field(default_factory=lambda: np.zeros(3))
+    up: FloatArray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    offset: FloatArray = field(default_factory=lambda: np.zeros(3))
+    segments: int = 256
+    name: str = "C8 shell"
+
+    def __post_init__(self):
+        if not 0.0 <= self.r_min < self.r_max:
+            raise ValueError(f"ShellRegion: need 0 <= r_min < r_max, got {self.r_min}, {self.r_max}")
+        up = np.asarray(self.up, float)
+        object.__setattr__(self, "up", up / np.linalg.norm(up))
+        object.__setattr__(self, "centre", np.asarray(self.centre, float).reshape(3))
+        object.__setattr__(self, "offset", np.asarray(self.offset, float).reshape(3))
+
+    @classmethod
+    def from_robot(cls, robot: RobotModel, offset: ArrayLike = (0.0, 0.0, 0.0)) -> "ShellRegion":
+        kind, lo, hi = robot.workspace
+        return cls(lo, hi, robot.base[:3, 3], robot.base[:3, 2], offset)
+
+    def margin(self, positions: ArrayLike) -> FloatArray:
+        """Exact signed Euclidean distance to the shell's boundary (>= 0 inside)."""
+        v = np.atleast_2d(np.asarray(positions, float)) + self.offset - self.centre
+        h = v @ self.up
+        d = np.linalg.norm(v, axis=1)
+        rho = np.sqrt(np.maximum(d * d - h * h, 0.0))
+        inside = np.minimum(np.minimum(d - self.r_min, self.r_max - d), h)
+        above = -np.maximum(self.r_min - d, d - self.r_max)          # h >= 0, outside radially
+        below = -np.hypot(h, np.clip(rho, self.r_min, self.r_max) - rho)  # h < 0: to the base annulus
+        return np.where(inside >= 0, inside, np.where(h >= 0, above, below))
+
+    def contains(self, positions: ArrayLike) -> BoolArray:
+        v = np.atleast_2d(np.asarray(positions, float)) + self.offset - self.centre
+        d2 = np.einsum("ij,ij->i", v, v)
+        return (d2 >= self.r_min ** 2) & (d2 <= self.r_max ** 2) & (v @ self.up >= 0.0)
+
+    def translate(self, t: ArrayLike) -> "ShellRegion":
+        """The region for positions shifted by ``t`` (a positioning frame offset by t)."""
+        return replace(self, offset=self.offset - np.asarray(t, float))
+
+    def _sphere(self, r: float) -> manifold3d.Manifold:
+        return manifold3d.Manifold.sphere(r, self.segments)
+
+    @property
+    def meshing_error(self) -> float:
+        """Largest radial deviation (mm) of the meshed spheres from the true ones (measured:
+        1 - min facet-plane distance / r, times r, over both spheres)."""
+        err = 0.0
+        for r in (self.r_min, self.r_max):
+            if r <= 0:
+                continue
+            m = self._sphere(r).to_mesh()
+            V, F = np.asarray(m.vert_properties)[:, :3], np.asarray(m.tri_verts)
+            t = V[F]
+            n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+            dist = np.abs(np.einsum("ij,ij->i", n, t[:, 0])) / np.linalg.norm(n, axis=1)
+            err = max(err, r - float(dist.min()))
+        return err
+
+    def solid(self) -> manifold3d.Manifold:
+        """The whole half-shell as a manifold (position space)."""
+        shell = self._sphere(self.r_max)
+        if self.r_min > 0:
+            shell = shell - self._sphere(self.r_min)
+        shell = shell.trim_by_plane(tuple(self.up.tolist()), 0.0)
+        return shell.translate(tuple((self.centre - self.offset).tolist()))
+
+    def to_manifold(self, bounds: Polytope) -> manifold3d.Manifold:
+        return self.solid() ^ polytope_manifold(bounds, "C8 shell bounds")
+
+    @property
+    def volume(self) -> float:
+        """Analytic volume of the half shell (mm^3)."""
+        return 2.0 / 3.0 * np.pi * (self.r_max ** 3 - self.r_min ** 3)
+
+
+# ============================================================================ kinematic
+def _tool_geometry(R_ref: ArrayLike, mount: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """World rotation of tool0 and the tool0 origin relative to the device origin (world)."""
+    M = np.asarray(mount, float)
+    R_tool = np.asarray(R_ref, float) @ M[:3, :3].T
+    return R_tool, -R_tool @ M[:3, 3]
+
+
+def wrist_centre(positions: ArrayLike, R_ref: ArrayLike, mount: ArrayLike, base: ArrayLike,
+                 c4: float = FANUC_M20IA.c4) -> FloatArray:
+    """Wrist centres (J5 centre) in the robot's base_link frame (n, 3) for reference-device
+    world positions (n, 3) at world rotation ``R_ref``: tool0 = device pose @ mount^-1, wrist
+    centre = tool0 origin - c4 * tool0 z. Affine in the positions."""
+    p = np.atleast_2d(np.asarray(positions, float))
+    R_tool, d_tool = _tool_geometry(R_ref, mount)
+    w_world = p + d_tool - c4 * R_tool[:, 2]
+    B = invert(base)
+    return w_world @ B[:3, :3].T + B[:3, 3]
+
+
+def _wrap180(deg: FloatArray) -> FloatArray:
+    return deg - 360.0 * np.floor((deg + 180.0) / 360.0)
+
+
+def _joint_slack(q: FloatArray, lo: float, hi: float) -> FloatArray:
+    """Degrees by which q (any 360-equivalent) is inside [lo, hi]; +inf for a >= 360 deg range."""
+    if hi - lo >= 360.0:
+        return np.full(np.shape(q), np.inf)
+    q = _wrap180(q)
+    return np.max([np.minimum(q + k - lo, hi - q - k) for k in (-360.0, 0.0, 360.0)], axis=0)
+
+
+@dataclass(frozen=True)
+class KinematicRegion:
+    """Positions (positioning frame, world) from which the robot reaches the device pose with
+    world rotation ``R_ref`` within its joint limits. ``offset``: world vector from a position
+    to the reference device origin."""
+
+    R_ref: FloatArray
+    mount: FloatArray
+    base: FloatArray
+    offset: FloatArray = field(default_factory=lambda: np.zeros(3))
+    kin: KinematicConstants = FANUC_M20IA
+    name: str = "C8 kinematic"
+
+    def __post_init__(self):
+        lim = self.kin.limits_deg
+        for j in (3, 5):
+            if lim[j, 1] - lim[j, 0] < 360.0:
+                raise NotImplementedError(f"KinematicRegion: J{j + 1} range under 360 deg is not modelled")
+        if abs(self.kin.b) > 0:
+            raise NotImplementedError("KinematicRegion: OPW parameter b != 0 is not modelled")
+        object.__setattr__(self, "offset", np.asarray(self.offset, float).reshape(3))
+        R_tool, d_tool = _tool_geometry(self.R_ref, self.mount)
+        B = invert(self.base)
+        # w_base = A p + k  (affine map from positions to base-frame wrist centres)
+        object.__setattr__(self, "_A", B[:3, :3])
+        object.__setattr__(self, "_k", B[:3, :3] @ (self.offset + d_tool - self.kin.c4 * R_tool[:, 2]) + B[:3, 3])
+        object.__setattr__(self, "_t", B[:3, :3] @ R_tool[:, 2])  # tool0 z in base_link
+
+    @classmethod
+    def from_robot(cls, robot: RobotModel, R_ref: ArrayLike, offset: ArrayLike = (0.0, 0.0, 0.0)):
+        return cls(np.asarray(R_ref, float), robot.mount, robot.base, offset, robot.kinematics)
+
+    def wrist(self, positions: ArrayLike) -> FloatArray:
+        return np.atleast_2d(np.asarray(positions, float)) @ self._A.T + self._k
+
+    # ------------------------------------------------------------------ analytic branches
+    def _branches(self, w: FloatArray):
+        """Yield (reach_slack, feasible, q1, q2, q3, phi, rho, d) per branch (degrees)."""
+        k = self.kin
+        L = k.forearm
+        beta = np.degrees(np.arctan2(k.c3, -k.a2))
+        rho = np.hypot(w[:, 0], w[:, 1])
+        theta = np.degrees(np.arctan2(w[:, 1], w[:, 0]))
+        y = w[:, 2] - k.c1
+        for side in (1.0, -1.0):
+            q1 = theta if side > 0 else _wrap180(theta + 180.0)
+            x = side * rho - k.a1
+            d = np.hypot(x, y)
+            reach = np.minimum(d - abs(k.c2 - L), k.c2 + L - d)
+            cos_a = (k.c2 ** 2 + d * d - L * L) / (2.0 * k.c2 * np.maximum(d, 1e-12))
+            alpha = np.degrees(np.arccos(np.clip(cos_a, -1.0, 1.0)))
+            gamma = np.degrees(np.arctan2(x, y))
+            for elbow in (1.0, -1.0):
+                q2 = gamma - elbow * alpha
+                r2 = np.radians(q2)
+                psi = np.degrees(np.arctan2(x - k.c2 * np.sin(r2), y - k.c2 * np.cos(r2)))
+                phi = psi - beta
+                yield reach, q1, q2, q2 - phi, phi, rho, d
+
+    def margin(self, positions: ArrayLike) -> FloatArray:
+        """Signed first-order margin in mm (see module docstring); >= 0 exactly when reachable."""
+        w = self.wrist(positions)
+        lim, L, t = self.kin.limits_deg, self.kin.forearm, self._t
+        j5max = max(lim[4, 1], -lim[4, 0])
+        best = np.full(len(w), -np.inf)
+        rad = np.pi / 180.0
+        for reach, q1, q2, q3, phi, rho, d in self._branches(w):
+            r1, rp = np.radians(q1), np.radians(phi)
+            c = np.cos(rp) * (t[0] * np.cos(r1) + t[1] * np.sin(r1)) - np.sin(rp) * t[2]
+            j5 = np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+            m = np.minimum.reduce([
+                reach,
+                _joint_slack(q1, *lim[0]) * rad * rho,
+                _joint_slack(q2, *lim[1]) * rad * d,
+                _joint_slack(q3, *lim[2]) * rad * L,
+                (j5max - j5) * rad * L])
+            best = np.maximum(best, np.where(reach >= 0, m, reach))
+        return best
+
+    def contains(self, positions: ArrayLike) -> BoolArray:
+        return self.margin(positions) >= 0.0
+
+    def translate(self, t: ArrayLike) -> "KinematicRegion":
+        return replace(self, offset=self.offset - np.asarray(t, float))
+
+    # ------------------------------------------------------------------ meshing
+    def _psi_arc(self, q1_deg: float) -> tuple[float, float]:
+        """Allowed forearm directions psi (deg, interval of length <= 360) from the J5 limit."""
+        k, t = self.kin, self._t
+        lim = k.limits_deg
+        cr = t[0] * np.cos(np.radians(q1_deg)) + t[1] * np.sin(np.radians(q1_deg))
+        A = float(np.hypot(cr, t[2]))
+        c = np.cos(np.radians(max(lim[4, 1], -lim[4, 0])))
+        beta = np.degrees(np.arctan2(k.c3, -k.a2))
+        if A < 1e-12 or c / A <= -1.0:
+            return beta - 180.0, beta + 180.0
+        delta, half = np.degrees(np.arctan2(t[2], cr)), np.degrees(np.arccos(min(1.0, c / A)))
+        return beta - delta - half, beta - delta + half   # phi in [-delta -+ half], psi = phi + beta
+
+    def cross_section(self, q1_deg: float, window=None) -> manifold3d.CrossSection:
+        """Reachable wrist centres in the arm plane of J1 = q1 (x = signed radial, y = height),
+        optionally clipped to a (x0, y0, x1, y1) window."""
+        k = self.kin
+        L, (lo2, hi2) = k.forearm, k.limits_deg[1]
+        pa, pb = self._psi_arc(q1_deg)
+        rect = manifold3d.CrossSection([np.array([[lo2, pa], [hi2, pa], [hi2, pb], [lo2, pb]])])
+        # elbow sides: sin(psi - q2) > 0 or < 0 -- bands between the fold lines psi = q2 + 180 k
+        span = np.arange(np.floor((pa - hi2) / 180.0) - 1, np.ceil((pb - lo2) / 180.0) + 1)
+        pieces = []
+        for j in span:
+            band = np.array([[lo2 - 1, lo2 - 1 + 180 * j], [hi2 + 1, hi2 + 1 + 180 * j],
+                             [hi2 + 1, hi2 + 1 + 180 * (j + 1)], [lo2 - 1, lo2 - 1 + 180 * (j + 1)]])
+            part = rect ^ manifold3d.CrossSection([band])
+            pieces += [np.asarray(poly) for poly in part.to_polygons()]
+        images = []
+        for poly in pieces:
+            loop = np.vstack([poly, poly[:1]])
+            pts = []
+            for a, b in zip(loop[:-1], loop[1:]):
+                n = max(1, int(np.ceil(np.abs(b - a).max() / _DENSIFY_DEG)))
+                pts.append(a + (b - a) * (np.arange(n)[:, None] / n))
+            q = np.radians(np.vstack(pts))
+            xy = np.column_stack([k.a1 + k.c2 * np.sin(q[:, 0]) + L * np.sin(q[:, 1]),
+                                  k.c1 + k.c2 * np.cos(q[:, 0]) + L * np.cos(q[:, 1])])
+            if len(xy) >= 3:
+                images.append(manifold3d.CrossSection([xy], manifold3d.FillRule.NonZero))
+        cs = manifold3d.CrossSection.batch_boolean(images, manifold3d.OpType.Add) if images \
+            else manifold3d.CrossSection()
+        if window is not None:
+            x0, y0, x1, y1 = window
+            cs = cs ^ manifold3d.CrossSection([np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])])
+        return cs
+
+    def _sectors(self, bounds: Polytope):
+        """(theta_lo, theta_hi) sectors (deg) covering the bounds' wrist-centre azimuths."""
+        W = self.wrist(bounds.vertices)
+        rho = np.hypot(W[:, 0], W[:, 1])
+        az = np.degrees(np.arctan2(W[:, 1], W[:, 0]))
+        # azimuth span of a convex set not containing the J1 axis: the vertices' span (< 180 deg);
+        # a span over 180 deg means the J1 axis may pass through the set: take every azimuth
+        ref = az[np.argmax(rho)]
+        rel = _wrap180(az - ref)
+        lo, hi = ref + rel.min(), ref + rel.max()
+        if hi - lo > 180.0 - 1e-6 or rho.min() < 1e-6:
+            lo, hi = -180.0, 180.0
+        vertical = np.hypot(self._t[0], self._t[1]) < 1e-12
+        edges = [np.floor(lo), np.ceil(hi)]
+        if vertical:   # J5 does not depend on q1: split only at the J1 cuts
+            cuts = [c for c in (-170.0, -10.0, 10.0, 170.0) if edges[0] < c < edges[1]]
+            e = [edges[0]] + cuts + [edges[1]]
+        else:
+            e = list(np.arange(edges[0], edges[1] + 0.5 * _SECTOR_DEG, _SECTOR_DEG))
+        return list(zip(e[:-1], e[1:])), (W, rho)
+
+    def to_manifold(self, bounds: Polytope) -> manifold3d.Manifold:
+        """The region within ``bounds`` as a manifold (position space)."""
+        if bounds.is_empty:
+            return manifold3d.Manifold()
+        sectors, (W, rho) = self._sectors(bounds)
+        lim = self.kin.limits_deg
+        pad = 2.0
+        win_f = (0.0, W[:, 2].min() - pad, rho.max() + pad, W[:, 2].max() + pad)
+        win_b = (-rho.max() - pad, W[:, 2].min() - pad, 0.0, W[:, 2].max() + pad)
+        cache: dict = {}
+        solids = []
+        for a, b in sectors:
+            mid = 0.5 * (a + b)
+            for side in (1, -1):
+                q1 = mid if side > 0 else float(_wrap180(np.array(mid + 180.0)))
+                if not lim[0, 0] <= q1 <= lim[0, 1]:
+                    continue
+                # with tool0 z along the J1 axis the cross-section does not depend on q1
+                key = (side, 0.0 if np.hypot(self._t[0], self._t[1]) < 1e-12 else round(q1, 6))
+                if key not in cache:
+                    cs = self.cross_section(q1, win_f if side > 0 else win_b)
+                    cache[key] = cs if side > 0 else cs.mirror((1.0, 0.0))
+                cs = cache[key]
+                if cs.is_empty():
+                    continue
+                seg = max(3, int(np.ceil((b - a) / _SECTOR_DEG)))   # segments over the sector
+                solids.append(cs.revolve(seg, b - a).rotate((0.0, 0.0, a)))
+        if not solids:
+            return manifold3d.Manifold()
+        wrist = manifold3d.Manifold.batch_boolean(solids, manifold3d.OpType.Add) if len(solids) > 1 else solids[0]
+        Ainv = self._A.T   # p = A^T (w - k)
+        M = np.hstack([Ainv, (-Ainv @ self._k)[:, None]])
+        return wrist.transform(M) ^ polytope_manifold(bounds, "C8 kinematic bounds")
+
+
+# ============================================================================ C8
+def workspace_regions(robot: RobotModel, rotations: ArrayLike, t_ref_frame: ArrayLike = (0.0, 0.0, 0.0),
+                      R_ref_frame: ArrayLike | None = None) -> list:
+    """One region per distinct (rotation, offset) of the positioning frame; ``t_ref_frame`` /
+    ``R_ref_frame``: the positioning frame's pose in the reference device frame."""
+    Rf = np.eye(3) if R_ref_frame is None else np.asarray(R_ref_frame, float)
+    out, seen = [], set()
+    for R_pos in np.asarray(rotations, float).reshape(-1, 3, 3):
+        R_ref = R_pos @ Rf.T
+        off = reference_offset(R_ref, t_ref_frame)
+        if robot.workspace[0] == "shell":
+            key = tuple(np.round(off, 9))
+            region = ShellRegion.from_robot(robot, off)
+        else:
+            key = tuple(np.round(np.concatenate([R_ref.ravel(), off]), 9))
+            region = KinematicRegion.from_robot(robot, R_ref, off)
+        if key not in seen:
+            seen.add(key)
+            out.append(region)
+    return out
+
+
+def c8_space(space: CSpace, robot: RobotModel, *, sensor=None) -> CSpace:
+    """``space`` restricted to the robot workspace (paper Alg. integration, step 6). With a
+    ``sensor`` the space's positioning frame (``"tcp"`` or a device) is related to the reference
+    device; without one the positioning frame is taken to be the reference device. For several
+    rotations (orientation set or range grid) the space is intersected with each rotation's region."""
+    if sensor is None:
+        if space.frame.lower() == "tcp":
+            raise ValueError("c8_space: a TCP-framed space needs the sensor to locate the reference device")
+        T = np.eye(4)
+    else:
+        T = sensor.frame_offset(space.frame)
+    regions = workspace_regions(robot, space.rotations, T[:3, 3], T[:3, :3])
+    return space.restrict(*regions, label=f"{space.label}∩C8")
+
+
+__all__ = ["KinematicRegion", "ShellRegion", "c8_space", "workspace_regions", "wrist_centre"]
