@@ -144,21 +144,27 @@ class CSpace:
         self.to_trimesh().export(path)
 
     # ------------------------------------------------------------------ sampling
-    def sample(self, n: int, rng: np.random.Generator, max_rounds: int = 1000) -> FloatArray:
-        """``n`` positions uniform in volume (rejection of holes)."""
+    def sample(self, n: int, rng: np.random.Generator, max_tries: int = 50_000_000) -> FloatArray:
+        """``n`` positions uniform in volume: uniform in the convex part (tetrahedral
+        decomposition), rejecting regions and holes with batches sized by the acceptance
+        rate seen so far; raises after ``max_tries`` candidates."""
         if self.convex.is_empty:
             raise ValueError(f"CSpace.sample: {self.label} is empty")
         if self.is_convex:
             return self.convex.sample(n, rng)
-        out, have = [], 0
-        for _ in range(max_rounds):
-            batch = self.convex.sample(max(64, 2 * (n - have)), rng)
-            keep = batch[self.contains(batch)]
+        out, have, tries, batch = [], 0, 0, max(64, 2 * n)
+        while have < n:
+            if tries >= max_tries:
+                raise ValueError(f"CSpace.sample: {self.label} is (numerically) empty: {have} of {n} "
+                                 f"accepted in {tries} candidates")
+            cand = self.convex.sample(batch, rng)
+            keep = cand[self.contains(cand)]
             out.append(keep)
             have += len(keep)
-            if have >= n:
-                return np.vstack(out)[:n]
-        raise ValueError(f"CSpace.sample: {self.label} is (numerically) empty: rejection found {have} of {n}")
+            tries += batch
+            rate = max(have, 1) / tries
+            batch = int(min(2_000_000, max(64, 1.2 * (n - have) / rate)))
+        return np.vstack(out)[:n]
 
     def poses(self, positions: ArrayLike, rotation_index: int = 0) -> FloatArray:
         """(n, 4, 4) world poses of the positioning frame at the given positions, with one of
