@@ -49,6 +49,7 @@ class Step:
     seconds: float
     volume_mm3: float | None
     empty: bool
+    space: CSpace | None = field(default=None, repr=False)
 
 
 @dataclass
@@ -181,7 +182,7 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
             if not empty and (record and volumes or not nxt.is_convex):
                 vol = nxt.volume  # outside the timing; a mesh Boolean decides emptiness with holes
                 empty = vol <= 0.0
-            steps.append(Step(name, desc, dt, vol, empty))
+            steps.append(Step(name, desc, dt, vol, empty, None if empty else nxt))
             if empty:
                 return None, steps, name, total
             cur = nxt
@@ -223,3 +224,19 @@ def _incidence_ok(sensor: Sensor, devs: Sequence[str], feats: Sequence[Feature],
             if np.any(incidence_angle(f.normal, R_d[:, :, 2]) + slack_deg > lim):
                 return False
     return True
+
+
+def integrate_scene(scene, features: Sequence[str] | None = None, *, occlusion: str | None = "exact",
+                    workspace: bool = True, frame: str | None = None, volumes: bool = True,
+                    ray_step_deg: float = 0.5) -> Integration:
+    """:func:`integrate` for a :class:`~cspace_gym.scene.Scene`: its sensor, the named features
+    (default all), the scene's orientation (a certified range when it gives one), the object
+    body and the occluders for C6, and the robot workspace for C8."""
+    feats = list(scene.features) if not features else [scene.feature(n) for n in features]
+    spec = scene.orientation
+    rng = getattr(spec, "range", None)
+    certify = (rng, spec.step) if rng is not None else None
+    bodies = [scene.object_body, *scene.occluders] if scene.object_body is not None else list(scene.occluders)
+    return integrate(scene.sensor, feats, scene.rotations(), bodies=bodies,
+                     robot=scene.robot if workspace else None, frame=frame, occlusion=occlusion,
+                     ray_step_deg=ray_step_deg, certify=certify, volumes=volumes)

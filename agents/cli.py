@@ -1,0 +1,32 @@
+"""The ``cspace-gym`` console script. It parses arguments and hands every subcommand to the
+layer that owns it: ``demo`` and ``sample`` to :mod:`cspace_gym`, ``verify`` to :mod:`envs`,
+``train`` and ``evaluate`` to :mod:`agents`."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from cspace_gym.commands import add_demo, add_sample
+from envs.commands import add_verify
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="cspace-gym", description="Feature-based C-spaces for sensor viewpoints.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    add_demo(sub)
+    add_sample(sub)
+    add_verify(sub)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ValueError as exc:  # bad input: one clear message, no traceback
+        print(f"cspace-gym {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,75 @@
+"""Command-line entry points owned by the analytic library: ``demo`` and ``sample``.
+
+The console script (:mod:`agents.cli`) only parses arguments and hands them here.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def add_demo(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="compute and verify the joint C-spaces of a scene, write GLB/STL/PNG/JSON")
+    p.add_argument("--scene", default="academic", help="built-in scene name or YAML file (default: academic)")
+    p.add_argument("--out", default="out/demo", help="output directory (default: out/demo)")
+    p.add_argument("--n", type=int, default=1000, help="sampled viewpoints to verify (default: 1000)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--occlusion", choices=["exact", "paper"], default="exact")
+    p.set_defaults(func=run_demo_command)
+
+
+def run_demo_command(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+
+    run_demo(args.scene, args.out, n=args.n, seed=args.seed, occlusion=args.occlusion)
+    return 0
+
+
+def add_sample(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sample", help="draw poses uniformly from a scene's joint C-space")
+    p.add_argument("--scene", required=True, help="built-in scene name or YAML file")
+    p.add_argument("--feature", action="append", default=None, metavar="NAME",
+                   help="feature to acquire (repeatable; default: all features of the scene)")
+    p.add_argument("--n", type=int, required=True, help="number of poses")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", required=True, metavar="OUT", help="output JSON file")
+    p.set_defaults(func=run_sample_command)
+
+
+def sample_scene(scene_name: str, features: list[str] | None, n: int, seed: int) -> tuple[dict, str | None]:
+    """Poses of the reference device frame drawn uniformly from the joint C-space."""
+    from .integrate import integrate_scene
+    from .scene import load_scene
+
+    scene = load_scene(scene_name)
+    res = integrate_scene(scene, features, volumes=False)
+    ref = scene.sensor.reference
+    out = {"scene": scene.name, "features": list(res.features), "frame": "world", "units": "mm",
+           "reference_device": ref, "volume_mm3": 0.0, "poses": []}
+    if res.is_empty:
+        return out, res.emptied_by
+    space = res.space(ref)
+    out["volume_mm3"] = float(space.volume)
+    if out["volume_mm3"] <= 0:
+        return {**out, "volume_mm3": 0.0}, res.steps[-1].constraint
+    poses = space.sample_poses(n, np.random.default_rng(seed))
+    out["poses"] = poses.reshape(n, 16).tolist()
+    return out, None
+
+
+def run_sample_command(args: argparse.Namespace) -> int:
+    if args.n < 0:
+        print(f"cspace-gym sample: --n must be >= 0, got {args.n}", file=sys.stderr)
+        return 2
+    out, emptied_by = sample_scene(args.scene, args.feature, args.n, args.seed)
+    if emptied_by is not None:
+        print(f"cspace-gym sample: the joint C-space of {', '.join(out['features'])} in scene {out['scene']!r} "
+              f"is empty: emptied by {emptied_by}", file=sys.stderr)
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(out))
+    print(f"wrote {len(out['poses'])} poses (volume {out['volume_mm3']:.6g} mm^3) to {args.json}")
+    return 0

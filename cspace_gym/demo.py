@@ -1,0 +1,194 @@
+"""``cspace-gym demo``: the joint C-spaces of a scene, verified by independent ray casting.
+
+Computes the scene's joint C-space with the integration strategy, prints the per-constraint
+breakdown, checks the 8 extreme viewpoints and ``n`` sampled viewpoints with the pointwise
+check (frustum, depth, kinematic error, incidence) and by ray casting every line of sight
+(trimesh + embree) and prints the pass rate, and writes to ``--out``:
+
+* ``scene.glb``    object, occluders, features, the joint C-space and the frustums of every
+                   device at one extreme viewpoint;
+* ``C*.stl``       each step's C-space (cumulative, see :mod:`cspace_gym.integrate`);
+* ``scene.png``    a matplotlib picture of the same;
+* ``summary.json`` every figure printed.
+
+The extreme viewpoints are vertices of the joint space's mesh chosen by farthest-point
+sampling and moved 0.1 mm inwards along the mesh's vertex normal: on the boundary itself a
+line of sight grazes an occluder and ray casting is ill-posed (embree is "less concerned about
+precision").
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .check import check_viewpoint, device_poses
+from .integrate import Integration, integrate_scene
+
+NUDGE_MM = 0.1
+
+
+def _progress(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def extreme_viewpoints(space, k: int = 8) -> np.ndarray:
+    """``k`` well-spread vertices of the space's boundary mesh (farthest-point sampling),
+    each moved NUDGE_MM inwards along its vertex normal; vertices whose nudged point is not
+    inside (a sliver thinner than the nudge) are skipped."""
+    mesh = space.to_trimesh()
+    V = mesh.vertices - NUDGE_MM * mesh.vertex_normals
+    V = V[space.contains(V)]
+    if len(V) == 0:
+        return V
+    centre = V.mean(axis=0)
+    chosen = [int(np.argmax(np.linalg.norm(V - centre, axis=1)))]
+    d = np.linalg.norm(V - V[chosen[0]], axis=1)
+    while len(chosen) < min(k, len(V)):
+        chosen.append(int(np.argmax(d)))
+        d = np.minimum(d, np.linalg.norm(V - V[chosen[-1]], axis=1))
+    return V[chosen]
+
+
+def verify_poses(scene, features, poses, kinematic_error) -> dict:
+    """Pointwise check + ray-cast line of sight for every device; per-pose pass flags."""
+    from .spaces.occlusion import line_of_sight_clear
+
+    chk = check_viewpoint(scene.sensor, features, poses, kinematic_error=kinematic_error)
+    bodies = [scene.object_body, *scene.occluders]
+    clear = line_of_sight_clear(scene.sensor, features, poses, bodies)
+    return {"check": chk.ok, "line_of_sight": clear, "ok": chk.ok & clear,
+            "violations": {k: int((~v).sum()) for k, v in chk.constraints.items()}}
+
+
+def frustum_mesh(frustum, T):
+    import trimesh
+
+    V = frustum.vertices @ T[:3, :3].T + T[:3, 3]
+    return trimesh.convex.convex_hull(V)
+
+
+def write_outputs(out: Path, scene, res: Integration, viewpoint_pose: np.ndarray | None) -> list[str]:
+    import trimesh
+
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for step in res.steps:
+        if step.space is not None and not step.empty:
+            p = out / f"{step.constraint}.stl"
+            step.space.export(str(p))
+            written.append(p.name)
+    sc = trimesh.Scene()
+    sc.add_geometry(scene.object_body.mesh.copy(), geom_name="object")
+    for b in scene.occluders:
+        m = b.mesh.copy()
+        m.visual.face_colors = [230, 140, 40, 255]
+        sc.add_geometry(m, geom_name=b.name)
+    for f in scene.features:
+        pts = f.surface_points
+        sc.add_geometry(trimesh.points.PointCloud(pts, colors=[[20, 160, 20, 255]] * len(pts)), geom_name=f.name)
+    if not res.is_empty:
+        jm = res.space().to_trimesh()
+        jm.visual.face_colors = [40, 90, 220, 120]
+        sc.add_geometry(jm, geom_name="joint_cspace")
+    if viewpoint_pose is not None:
+        for name in scene.sensor.device_names:
+            T = device_poses(scene.sensor, viewpoint_pose, None, name)[0]
+            fm = frustum_mesh(scene.sensor.device(name).frustum, T)
+            fm.visual.face_colors = [60, 200, 60, 60]
+            sc.add_geometry(fm, geom_name=f"frustum_{name}")
+    sc.export(str(out / "scene.glb"))
+    written.append("scene.glb")
+    _picture(out / "scene.png", scene, res, viewpoint_pose)
+    written.append("scene.png")
+    return written
+
+
+def _picture(path: Path, scene, res: Integration, viewpoint_pose) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    fig = plt.figure(figsize=(8, 7))
+    ax = fig.add_subplot(projection="3d")
+    om = scene.object_body.mesh
+    ax.add_collection3d(Poly3DCollection(om.vertices[om.faces], facecolor=(0.6, 0.6, 0.6, 0.5), edgecolor="none"))
+    for b in scene.occluders:
+        ax.add_collection3d(Poly3DCollection(b.mesh.vertices[b.mesh.faces], facecolor=(0.9, 0.55, 0.15, 0.9)))
+    pts = np.vstack([f.surface_points for f in scene.features])
+    ax.scatter(*pts.T, c="green", s=8)
+    allp = [om.vertices]
+    if not res.is_empty:
+        jm = res.space().to_trimesh()
+        ax.add_collection3d(Poly3DCollection(jm.vertices[jm.faces], facecolor=(0.15, 0.35, 0.85, 0.25),
+                                             edgecolor=(0.1, 0.2, 0.6, 0.1), linewidth=0.2))
+        allp.append(jm.vertices)
+    if viewpoint_pose is not None:
+        T = viewpoint_pose[0]
+        fr = scene.sensor.device(scene.sensor.reference).frustum
+        W = fr.vertices @ T[:3, :3].T + T[:3, 3]
+        for w in W[-4:]:
+            ax.plot(*np.stack([T[:3, 3], w]).T, color="green", lw=0.6)
+        ax.scatter(*T[:3, 3], c="red", s=30)
+        allp.append(W)
+    allp = np.vstack(allp)
+    c, r = allp.mean(0), (allp.max(0) - allp.min(0)).max() / 2
+    ax.set_xlim(c[0] - r, c[0] + r)
+    ax.set_ylim(c[1] - r, c[1] + r)
+    ax.set_zlim(c[2] - r, c[2] + r)
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_zlabel("z [mm]")
+    ax.set_title(f"{scene.name}: joint C-space ({res.frame}) of {', '.join(res.features)}")
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def run_demo(scene_name: str = "academic", out: str | Path = "out/demo", n: int = 1000, seed: int = 0,
+             occlusion: str = "exact") -> dict:
+    """Run the demo; returns the summary written to ``summary.json``."""
+    from .scene import load_scene
+
+    out = Path(out)
+    t0 = time.perf_counter()
+    _progress(f"[demo] loading scene {scene_name!r} ...")
+    scene = load_scene(scene_name)
+    _progress(f"[demo] computing the joint C-spaces ({len(scene.sensor.devices)} devices, "
+              f"{len(scene.features)} features, {len(scene.occluders)} occluders) ...")
+    res = integrate_scene(scene, occlusion=occlusion)
+    print(f"scene {scene.name}: features {', '.join(res.features)}; devices {', '.join(scene.sensor.device_names)}; "
+          f"positioning frame {res.frame}")
+    print(res.table())
+    summary = {"scene": scene.name, "integration": res.to_dict(), "outputs": []}
+    feats = list(scene.features)
+    err = scene.sensor.kinematic_error
+    pose = None
+    if not res.is_empty:
+        joint = res.space()
+        _progress(f"[demo] checking 8 extreme viewpoints and {n} sampled viewpoints by ray casting ...")
+        ext = joint.poses(extreme_viewpoints(joint))
+        sampled = joint.sample_poses(n, np.random.default_rng(seed))
+        ve = verify_poses(scene, feats, ext, err)
+        vs = verify_poses(scene, feats, sampled, err)
+        pose = ext[:1]
+        summary["extreme_viewpoints"] = {"n": len(ext), "passed": int(ve["ok"].sum()),
+                                         "poses": ext.reshape(len(ext), 16).tolist()}
+        summary["sampled_viewpoints"] = {"n": n, "seed": seed, "passed": int(vs["ok"].sum()),
+                                         "pass_rate": float(vs["ok"].mean()),
+                                         "check_failures": vs["violations"],
+                                         "line_of_sight_failures": int((~vs["line_of_sight"]).sum())}
+        print(f"extreme viewpoints: {int(ve['ok'].sum())}/{len(ext)} pass (pointwise check + ray casting)")
+        print(f"sampled viewpoints: {int(vs['ok'].sum())}/{n} pass = {vs['ok'].mean():.2%}")
+    else:
+        print(f"the joint C-space is empty: emptied by {res.emptied_by}")
+    _progress(f"[demo] writing outputs to {out} ...")
+    summary["outputs"] = write_outputs(out, scene, res, pose)
+    summary["seconds_total"] = time.perf_counter() - t0
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(f"wrote {', '.join(summary['outputs'])}, summary.json to {out}")
+    return summary

@@ -1,0 +1,110 @@
+"""Robustness over random scenes (hypothesis): every scene computes without an exception (an
+empty space is a result), and samples of every non-empty joint C-space pass the pointwise
+check, occlusion included. Degenerate geometry is handled on purpose."""
+import numpy as np
+import pytest
+import trimesh
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+
+from cspace_gym import Feature, Frustum, ImagingDevice, Sensor, check_viewpoint, world_rotations
+from cspace_gym.bodies import box_mesh, icosahedron_mesh, make_body, octahedron_mesh
+from cspace_gym.integrate import integrate
+from cspace_gym.polytope import Polytope
+from cspace_gym.transforms import pose
+
+
+def _bracket():
+    parts = [trimesh.creation.box([60, 10, 40]).apply_translation([0, -25, 0]),
+             trimesh.creation.box([60, 10, 40]).apply_translation([0, 25, 0]),
+             trimesh.creation.box([60, 60, 10]).apply_translation([0, 0, 25])]
+    return make_body("bracket", trimesh.boolean.union(parts, engine="manifold"))
+
+
+@pytest.fixture(scope="module")
+def pool():
+    """Occluders, convex and non-convex; coacd runs once here, hypothesis moves them."""
+    return [make_body("ico", icosahedron_mesh(30.0)), make_body("octa", octahedron_mesh(40.0)),
+            make_body("box", box_mesh([50, 20, 30])), _bracket()]
+
+
+@st.composite
+def scenes(draw):
+    fx = draw(st.floats(30, 80))
+    fy = draw(st.floats(20, fx))
+    near = draw(st.floats(150, 500))
+    far = near + draw(st.floats(100, 700))
+    devs = [ImagingDevice("cam", Frustum.from_fov(fx, fy, near, far))]
+    tf = {}
+    if draw(st.booleans()):
+        devs.append(ImagingDevice("proj", Frustum.from_fov(fx + 10, fy + 5, near * 0.6, far * 1.2),
+                                  depth_limits=(near * 0.8, None) if draw(st.booleans()) else None))
+        tf["proj"] = pose([draw(st.floats(50, 250)), 0, 0], [0, -draw(st.floats(0, 25)), 0])
+    err = draw(st.one_of(st.none(), st.tuples(*[st.floats(0, 15)] * 3)))
+    sensor = Sensor(devs, tf, tcp=(0, 0, (near + far) / 2), kinematic_error=err)
+    n_feat = draw(st.integers(1, 3))
+    feats = []
+    for i in range(n_feat):
+        xyz = [draw(st.floats(-80, 80)), draw(st.floats(-80, 80)), 0.0]
+        kind = draw(st.sampled_from(["planar", "planar", "concave", "convex"]))
+        height = 0.0 if kind == "planar" else draw(st.floats(1, 30))
+        feats.append(Feature.from_euler(f"f{i}", xyz, [draw(st.floats(-30, 30)), draw(st.floats(-15, 15)), 0],
+                                        length=draw(st.floats(0, 40)), height=height, kind=kind))
+    n_rot = draw(st.integers(1, 3))
+    eulers = [[draw(st.floats(-180, 180)), draw(st.floats(-20, 20)), draw(st.floats(-20, 20))] for _ in range(n_rot)]
+    occ = [(draw(st.integers(0, 3)), [draw(st.floats(-150, 150)), draw(st.floats(-150, 150)),
+                                      draw(st.floats(60, far))], draw(st.floats(-90, 90)))
+           for _ in range(draw(st.sampled_from([2, 3, 1, 0])))]
+    return sensor, feats, eulers, occ
+
+
+@settings(max_examples=200, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow,
+                                                                   HealthCheck.function_scoped_fixture])
+@given(scenes())
+def test_random_scenes_compute_and_samples_pass(pool, scene):
+    sensor, feats, eulers, occ = scene
+    bodies = [pool[i].transformed(pose(xyz, [yaw, 0, 0])) for i, xyz, yaw in occ]
+    R = world_rotations(np.eye(3), eulers)
+    res = integrate(sensor, feats, R, bodies=bodies, volumes=False)
+    event(f"emptied by {res.emptied_by}" if res.is_empty else f"non-empty, {len(bodies)} bodies")
+    if res.is_empty:
+        assert res.emptied_by in {s.constraint for s in res.steps}
+        return
+    space = res.space()
+    share = space.volume / space.convex.volume
+    event("residual below 1e-4 of its convex part" if share < 1e-4 else "sampled")
+    if share < 1e-4:  # a sliver left by the occlusion holes: sampling it needs > 10^6 candidates
+        return
+    # the mesh volume and the membership test describe the same set
+    cand = space.convex.sample(20_000, np.random.default_rng(1))
+    est = space.contains(cand).mean()
+    assert abs(est - share) < 5 * np.sqrt(share * max(0.0, 1 - share) / len(cand)) + 1e-4, (est, share)
+    P = space.sample(100, np.random.default_rng(0))
+    # a hole boundary is a grazing line of sight: ray casting is ill-posed within 1e-3 mm of it
+    far_from_holes = np.ones(len(P), bool)
+    for h in space.holes:
+        far_from_holes &= np.abs(h.slack(P)) > 1e-3
+    P = P[far_from_holes]
+    for Rm in space.rotations:
+        T = np.broadcast_to(np.eye(4), (len(P), 4, 4)).copy()
+        T[:, :3, :3], T[:, :3, 3] = Rm, P
+        chk = check_viewpoint(sensor, feats, T, kinematic_error=sensor.kinematic_error, bodies=bodies)
+        assert chk.ok.all(), {k: int((v < 0).sum()) for k, v in chk.margins.items()}
+
+
+def test_degenerate_polytopes_are_handled():
+    # sliver: a box 1e-9 mm thin is treated as empty, not a qhull crash
+    assert Polytope.box([0, 0, 0], [1, 1, 1e-9]).is_empty
+    # coplanar cluster -> clear error
+    with pytest.raises(ValueError, match="span no volume"):
+        Polytope.from_points(np.random.default_rng(0).uniform(size=(50, 2)) @ np.eye(2, 3))
+    # a thin but valid polytope still gives vertices and a volume
+    thin = Polytope.box([0, 0, 0], [1, 1, 1e-4])
+    assert thin.volume == pytest.approx(1e-4, rel=1e-6)
+
+
+def test_inverted_mesh_is_rejected():
+    m = trimesh.creation.box([10, 10, 10])
+    m.invert()
+    with pytest.raises(ValueError, match="body inv"):
+        make_body("inv", m)
