@@ -14,7 +14,11 @@ shadow, which is the same test from its lens) and each feature:
     (ROI) around the feature with an off-axis projection whose pixels are at most
     ``resolution_mm`` wide at the feature's farthest point (:func:`envs.sim.projection_from_frustum`
     with a window fitted to the projected points plus :data:`PAD_PX` pixels), and the depth
-    buffer at the point's pixel must not be nearer than the point's own depth by more than the
+    buffer must not be nearer than the point's own depth by more than the tolerance at one of
+    the 2x2 pixels whose centres surround the point's exact projection (so an occluder's
+    silhouette is resolved to the pixel grid -- at most one pixel, ``resolution_mm`` at the
+    feature -- instead of to the nearest pixel centre, which hid points whose exact line of
+    sight passes beside the occluder: 3 of 300 C-space samples of the academic scene), with
     tolerance
 
         tol = max(tolerance_mm, footprint * (2 + tan(min(theta, 80 deg))))
@@ -208,9 +212,16 @@ class RenderCheck:
                 proj, W, H, (l, t, s_n), mmpx = self.roi(pf)
                 worst = max(worst, mmpx)
                 _, depth, seg = sim.render(T_dev, proj, W, H, link_segmentation=True)
-                u = np.clip(((pf[:, 0] / pf[:, 2] * NEAR_CLIP_MM - l) / s_n).astype(int), 0, W - 1)
-                r = np.clip(((pf[:, 1] / pf[:, 2] * NEAR_CLIP_MM - t) / s_n).astype(int), 0, H - 1)
+                uf = (pf[:, 0] / pf[:, 2] * NEAR_CLIP_MM - l) / s_n   # continuous pixel coordinates
+                rf = (pf[:, 1] / pf[:, 2] * NEAR_CLIP_MM - t) / s_n
+                u = np.clip(uf.astype(int), 0, W - 1)
+                r = np.clip(rf.astype(int), 0, H - 1)
                 d = depth[r, u]
+                # the 2x2 pixels whose centres surround the exact projection (see module doc)
+                u0 = np.clip(np.floor(uf - 0.5).astype(int), 0, W - 1)
+                r0 = np.clip(np.floor(rf - 0.5).astype(int), 0, H - 1)
+                uu = np.stack([u0, np.minimum(u0 + 1, W - 1), u0, np.minimum(u0 + 1, W - 1)])
+                rr = np.stack([r0, r0, np.minimum(r0 + 1, H - 1), np.minimum(r0 + 1, H - 1)])
                 footprint = s_n * pf[:, 2] / NEAR_CLIP_MM
                 n_c = R.T @ f.normal
                 cos_i = -(pf @ n_c) / np.linalg.norm(pf, axis=1)   # > 0: facing the lens
@@ -220,7 +231,8 @@ class RenderCheck:
                     if f.name in self.cell.feature_bodies else -2
                 sb, sl = seg[r, u, 0], seg[r, u, 1]
                 facing = cos_i > 0
-                vf = facing & ((d >= pf[:, 2] - tf) | (sb == own))
+                clear4 = (depth[rr, uu] >= pf[:, 2] - tf) | (seg[rr, uu, 0] == own)
+                vf = facing & clear4.any(axis=0)
                 fi = np.flatnonzero(front)
                 v[fi], rd[fi], tl[fi] = vf, d, tf
                 for j in np.flatnonzero(~vf):
