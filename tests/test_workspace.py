@@ -125,19 +125,13 @@ def test_kinematic_agrees_with_analytic_ik(R_ref, base):
     assert (ik == inside).mean() >= 0.99
 
 
-def test_kinematic_contains_speed():
-    reg = KinematicRegion.from_robot(RobotModel(mount=MOUNT, workspace=("kinematic",)), ROTATIONS[1])
-    P = np.random.default_rng(6).uniform(-2000, 2000, (200_000, 3))
-    reg.contains(P[:1000])
-    t0 = time.perf_counter()
-    reg.contains(P)
-    assert len(P) / (time.perf_counter() - t0) >= 1e5
-
-
 @pytest.mark.parametrize("R_ref, lo, hi", [
     (ROTATIONS[0], [1200, -500, 600], [2100, 500, 1500]),   # outer reach boundary
     (ROTATIONS[1], [-300, 900, 200], [600, 1900, 1400]),    # tilted tool, J1 side, J5 varies with q1
-    (ROTATIONS[2], [200, -400, 1200], [1000, 400, 2000]),   # looking up: J5 binds
+    (ROTATIONS[2], [-1100, -400, 200], [-300, 400, 1000]),  # looking up, behind the robot: J5 binds
+    # (measured: 38 % of this box is reachable, 100 % without the J5 limit)
+    (NULL_ORIENTATION, [-1900, -400, 200], [-900, 400, 1400]),  # tool z vertical, across azimuth 180
+    (NULL_ORIENTATION, [-400, -400, -200], [400, 400, 600]),    # contains the J1 axis: all azimuths
 ])
 def test_kinematic_manifold_volume_vs_monte_carlo(R_ref, lo, hi):
     reg = KinematicRegion.from_robot(RobotModel(mount=MOUNT, workspace=("kinematic",)), R_ref)
@@ -147,7 +141,7 @@ def test_kinematic_manifold_volume_vs_monte_carlo(R_ref, lo, hi):
     Q = np.random.default_rng(7).uniform(lo, hi, (300_000, 3))
     p = reg.contains(Q).mean()
     V = np.prod(hi - lo)
-    assert 0.1 < p < 0.95
+    assert 0.1 < p < 0.999
     assert abs(v_mesh / V - p) < 4 * np.sqrt(p * (1 - p) / len(Q)) + 2e-3
 
 

@@ -313,7 +313,8 @@ class KinematicRegion:
         vertical = np.hypot(self._t[0], self._t[1]) < 1e-12
         edges = [np.floor(lo), np.ceil(hi)]
         if vertical:   # J5 does not depend on q1: split only at the J1 cuts
-            cuts = [c for c in (-170.0, -10.0, 10.0, 170.0) if edges[0] < c < edges[1]]
+            cuts = sorted(c + k for c in (-170.0, -10.0, 10.0, 170.0) for k in (-360.0, 0.0, 360.0)
+                          if edges[0] < c + k < edges[1])
             e = [edges[0]] + cuts + [edges[1]]
         else:
             e = list(np.arange(edges[0], edges[1] + 0.5 * _SECTOR_DEG, _SECTOR_DEG))
@@ -332,8 +333,9 @@ class KinematicRegion:
         solids = []
         for a, b in sectors:
             mid = 0.5 * (a + b)
+            parts = []
             for side in (1, -1):
-                q1 = mid if side > 0 else float(_wrap180(np.array(mid + 180.0)))
+                q1 = float(_wrap180(np.array(mid if side > 0 else mid + 180.0)))
                 if not lim[0, 0] <= q1 <= lim[0, 1]:
                     continue
                 # with tool0 z along the J1 axis the cross-section does not depend on q1
@@ -341,17 +343,41 @@ class KinematicRegion:
                 if key not in cache:
                     cs = self.cross_section(q1, win_f if side > 0 else win_b)
                     cache[key] = cs if side > 0 else cs.mirror((1.0, 0.0))
-                cs = cache[key]
-                if cs.is_empty():
-                    continue
-                seg = max(3, int(np.ceil((b - a) / _SECTOR_DEG)))   # segments over the sector
-                solids.append(cs.revolve(seg, b - a).rotate((0.0, 0.0, a)))
+                parts.append(cache[key])
+            # front (J1 = azimuth) and back (J1 = azimuth + 180) configurations reach the same
+            # azimuth: unite them in 2D, so that 3D pieces only touch at sector planes
+            cs = manifold3d.CrossSection.batch_boolean(parts, manifold3d.OpType.Add) if len(parts) > 1 \
+                else (parts[0] if parts else manifold3d.CrossSection())
+            if cs.is_empty():
+                continue
+            seg = max(3, int(np.ceil((b - a) / _SECTOR_DEG)))   # segments over the sector
+            solids.append(cs.revolve(seg, float(b - a)).rotate((0.0, 0.0, float(a))))
         if not solids:
             return manifold3d.Manifold()
-        wrist = manifold3d.Manifold.batch_boolean(solids, manifold3d.OpType.Add) if len(solids) > 1 else solids[0]
         Ainv = self._A.T   # p = A^T (w - k)
         M = np.hstack([Ainv, (-Ainv @ self._k)[:, None]])
-        return wrist.transform(M) ^ polytope_manifold(bounds, "C8 kinematic bounds")
+        box = polytope_manifold(bounds, "C8 kinematic bounds")
+        # Sector pieces only touch (at their sector planes): cut each by the bounds and join
+        # their meshes as separate closed components. A Boolean union of touching wedges, and
+        # Manifold.compose of them, take seconds in manifold3d 3.5 (coplanar faces); the joined
+        # mesh is built in milliseconds and its volume is the sum of the pieces'.
+        pieces = [p for p in (s.transform(M) ^ box for s in solids) if not p.is_empty()]
+        return _join(pieces)
+
+
+def _join(pieces) -> manifold3d.Manifold:
+    """One manifold made of the given non-overlapping closed pieces (no vertex merging)."""
+    if not pieces:
+        return manifold3d.Manifold()
+    V, F, n = [], [], 0
+    for p in pieces:
+        m = p.to_mesh64()
+        V.append(np.asarray(m.vert_properties)[:, :3])
+        F.append(np.asarray(m.tri_verts).astype(np.int64) + n)
+        n += len(V[-1])
+    mesh = manifold3d.Mesh64(vert_properties=np.ascontiguousarray(np.vstack(V)),
+                             tri_verts=np.ascontiguousarray(np.vstack(F), dtype=np.uint64))
+    return manifold3d.Manifold(mesh)
 
 
 # ============================================================================ C8
