@@ -137,7 +137,8 @@ def test_pixel_placement_of_an_off_axis_probe():
         assert abs(xs.mean() + 0.5 - u) < 1.0 and abs(ys.mean() + 0.5 - v) < 1.0
 
 
-def test_body_count_constant_over_200_cycles_and_speed():
+def test_body_count_constant_over_200_cycles():
+    """(Speed is measured in bench/bench_render.py, not asserted here.)"""
     with Cell(hand_scene()) as cell:
         rc = RenderCheck(cell)
         n0 = cell.body_count()
@@ -147,13 +148,6 @@ def test_body_count_constant_over_200_cycles_and_speed():
             cell.place(q)
             rc.check([f], devices=["s1"])
         assert cell.body_count() == n0
-        cell.move_to(textbook(f))
-        times = []
-        for _ in range(20):
-            t0 = time.perf_counter()
-            res = rc.check([f])
-            times.append((time.perf_counter() - t0) * 1e3 / len(res.devices))
-        assert np.median(times) <= 10.0, f"{np.median(times):.1f} ms per device check"
 
 
 def test_all_features_all_devices_from_a_raised_textbook_viewpoint(rc):
