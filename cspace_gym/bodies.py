@@ -243,3 +243,25 @@ def box_mesh(extents: ArrayLike) -> trimesh.Trimesh:
     if not np.all(np.isfinite(e)) or np.any(e <= 0):
         raise ValueError(f"box_mesh: extents must be positive, got {e.tolist()}")
     return trimesh.creation.box(e)
+
+
+def feature_body(feature) -> Body | None:
+    """The solid of a convex 3D feature (its generalising l x l x h block standing on the
+    surface, world frame), which occludes the *other* features; None for planar and concave
+    features (a pocket lies inside the object). A feature does not occlude itself: the paper
+    generalises e.g. a half-sphere by the corners of its bounding block, whose far base corners
+    the block itself would always hide."""
+    if feature.kind != "convex" or feature.length <= 0:
+        return None
+    mesh = box_mesh([feature.length, feature.length, feature.height])
+    mesh.apply_translation([0.0, 0.0, feature.height / 2])
+    mesh.apply_transform(feature.pose)
+    return make_body(f"feature:{feature.name}", mesh)
+
+
+def occluders_per_feature(features, bodies) -> dict:
+    """For each feature name, the bodies that may hide it: ``bodies`` plus the solids of the
+    *other* convex features (:func:`feature_body`)."""
+    solids = {f.name: feature_body(f) for f in features}
+    return {f.name: list(bodies) + [b for n, b in solids.items() if b is not None and n != f.name]
+            for f in features}

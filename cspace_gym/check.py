@@ -18,7 +18,7 @@ gives no distance.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -77,7 +77,9 @@ def check_viewpoint(sensor: Sensor, features: Feature | Sequence[Feature], poses
         kinematic_error: per-axis error box half widths (mm, reference device axes); defaults
             to none (pass ``sensor.kinematic_error`` to include C4).
         incidence: test each device's maximal incidence angle, where it has one.
-        bodies: occluding bodies (:class:`cspace_gym.bodies.Body`) for the occlusion test.
+        bodies: occluding bodies (:class:`cspace_gym.bodies.Body`) for the occlusion test, the
+            same for every feature, or a mapping feature name -> bodies (e.g.
+            :func:`cspace_gym.bodies.occluders_per_feature`).
         surface_tolerance: see :mod:`cspace_gym.spaces.occlusion`.
     """
     feats = [features] if isinstance(features, Feature) else list(features)
@@ -107,11 +109,19 @@ def check_viewpoint(sensor: Sensor, features: Feature | Sequence[Feature], poses
         if incidence and dev.max_incidence is not None:
             ang = np.stack([incidence_angle(f.normal, R[:, :, 2]) for f in feats], 1)   # (n, features)
             out.margins[f"incidence[{name}]"] = dev.max_incidence - ang.max(axis=1)
-    if bodies:
+    if bodies is not None:
         from .spaces.occlusion import line_of_sight_clear
 
-        _, per = line_of_sight_clear(sensor, feats, P, list(bodies), frame=frame, devices=devices,
-                                     surface_tolerance=surface_tolerance, per_device=True)
-        for name, clear in per.items():
-            out.margins[f"occlusion[{name}]"] = np.where(clear, 1.0, -1.0)
+        per_feature = bodies if isinstance(bodies, Mapping) else {f.name: list(bodies) for f in feats}
+        clear_all = {name: np.ones(len(P), bool) for name in devices}
+        for f in feats:
+            if not per_feature.get(f.name):
+                continue
+            _, per = line_of_sight_clear(sensor, [f], P, list(per_feature[f.name]), frame=frame, devices=devices,
+                                         surface_tolerance=surface_tolerance, per_device=True)
+            for name, clear in per.items():
+                clear_all[name] &= clear
+        if any(per_feature.get(f.name) for f in feats):
+            for name, clear in clear_all.items():
+                out.margins[f"occlusion[{name}]"] = np.where(clear, 1.0, -1.0)
     return out

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .bodies import occluders_per_feature
 from .check import check_viewpoint, device_poses
 from .integrate import Integration, integrate_scene
 
@@ -58,8 +59,10 @@ def verify_poses(scene, features, poses, kinematic_error) -> dict:
     from .spaces.occlusion import line_of_sight_clear
 
     chk = check_viewpoint(scene.sensor, features, poses, kinematic_error=kinematic_error)
-    bodies = [scene.object_body, *scene.occluders]
-    clear = line_of_sight_clear(scene.sensor, features, poses, bodies)
+    bodies = occluders_per_feature(features, [scene.object_body, *scene.occluders])
+    clear = np.ones(len(poses), bool)
+    for f in features:
+        clear &= line_of_sight_clear(scene.sensor, [f], poses, bodies[f.name])
     return {"check": chk.ok, "line_of_sight": clear, "ok": chk.ok & clear,
             "violations": {k: int((~v).sum()) for k, v in chk.constraints.items()}}
 

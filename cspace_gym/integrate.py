@@ -28,12 +28,12 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .bodies import Body
+from .bodies import Body, occluders_per_feature
 from .cspace import CSpace
 from .feature import Feature
 from .orientation import OrientationRange
 from .sensor import Sensor
-from .spaces.occlusion import c6_space
+from .spaces.occlusion import occlusion_holes
 from .spaces.orientation_space import certification_tightening
 from .spaces.viewing import device_space
 from .transforms import incidence_angle, invert
@@ -111,7 +111,8 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
         sensor, features: the sensor and the features to acquire at once.
         rotations: (m, 3, 3) world rotations of the reference device (one, a set, or the grid
             of a certified range).
-        bodies: occluding bodies (object, occluders) for C6.
+        bodies: occluding bodies (object, occluders) for C6; the solids of convex 3D features
+            are added for the other features (:func:`cspace_gym.bodies.occluders_per_feature`).
         robot: a :class:`~cspace_gym.robot.RobotModel` for C8 (None: no workspace constraint).
         frame: positioning frame (default the reference device).
         devices: imaging devices that must see every feature (default all).
@@ -167,10 +168,17 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
             from .spaces.workspace import c8_space
 
             plan.append(("C8", f"robot workspace ({robot.workspace[0]})", lambda cur: c8_space(cur, robot, sensor=sensor)))
-        if occlusion and bodies:
-            plan.append(("C6", f"occlusion ({occlusion}), {len(bodies)} bodies, {len(devs)} devices",
-                         lambda cur: c6_space(cur, sensor, feats, bodies, devices=devs, method=occlusion,
-                                              ray_step_deg=ray_step_deg, surface_tolerance=surface_tolerance)))
+        per_feature = occluders_per_feature(feats, bodies)
+        n_bodies = len({b.name for bs in per_feature.values() for b in bs})
+        if occlusion and n_bodies:
+            def occlude(cur: CSpace) -> CSpace:
+                holes = []
+                for f in feats:
+                    holes += occlusion_holes(cur, sensor, [f], per_feature[f.name], devices=devs, method=occlusion,
+                                             ray_step_deg=ray_step_deg, surface_tolerance=surface_tolerance)
+                return cur.subtract(*holes, label="C6")
+
+            plan.append(("C6", f"occlusion ({occlusion}), {n_bodies} bodies, {len(devs)} devices", occlude))
         cur: CSpace | None = None
         for name, desc, fn in plan:
             t = time.perf_counter()

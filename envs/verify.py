@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cspace_gym.bodies import occluders_per_feature
 from cspace_gym.check import check_viewpoint
 from cspace_gym.integrate import integrate_scene
 from cspace_gym.polytope import Polytope
@@ -96,8 +97,8 @@ def verify(scene_name: str, n: int = 200, seed: int = 0, max_draws_factor: int =
         out.update(precision=None, recall=None, unreachable_share=None, emptied_by=res.emptied_by)
         return out
     space = res.space(scene.sensor.reference)
-    bodies = [scene.object_body, *scene.occluders]
     feats = list(scene.features)
+    bodies = occluders_per_feature(feats, [scene.object_body, *scene.occluders])
     with Cell(scene) as cell:
         check = RenderCheck(cell)
         # ---- precision
