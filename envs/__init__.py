@@ -1,0 +1,30 @@
+"""The simulated cell and the Gymnasium env of cspace-gym.
+
+Importing this package only registers the env ids with Gymnasium (pybullet is imported when an
+env is made). After ``import envs``, ``gymnasium.make("CSpaceGym/ViewpointSearch-v0")`` works;
+``gymnasium.make("envs:CSpaceGym/ViewpointSearch-v0")`` needs no import at all (Gymnasium 1.4
+imports the module named before the colon; it has no plugin entry points).
+
+Ids (:data:`ENV_IDS`): ``ViewpointSearch-v0`` (academic scene, one feature per episode),
+``ViewpointSearchRandom-v0`` (randomised tasks), ``ViewpointSearchMulti-v0`` (academic scene,
+all features at once), each with a ``...Dense-v0`` twin (``reward_mode="dense"``).
+Episodes are truncated by the env itself after ``max_episode_steps`` (20).
+"""
+from gymnasium.envs.registration import register, registry
+
+_ENTRY = "envs.viewpoint_env:ViewpointSearchEnv"
+_VARIANTS = {
+    "CSpaceGym/ViewpointSearch": dict(task="fixed"),
+    "CSpaceGym/ViewpointSearchRandom": dict(task="randomised"),
+    "CSpaceGym/ViewpointSearchMulti": dict(task="fixed", multi=True),
+}
+
+ENV_IDS: list[str] = []
+for _name, _kw in _VARIANTS.items():
+    for _suffix, _reward in (("", "sparse"), ("Dense", "dense")):
+        _id = f"{_name}{_suffix}-v0"
+        ENV_IDS.append(_id)
+        if _id not in registry:
+            register(id=_id, entry_point=_ENTRY, kwargs={**_kw, "reward_mode": _reward})
+
+__all__ = ["ENV_IDS"]

@@ -1,0 +1,147 @@
+"""Benchmark of the env (issue 5): steps/s for analytically rejected actions (goal >= 1000),
+render-checked actions and a 50/50 mix; RSS of one env; task-family figures (textbook viewpoint
+blocked share, random_success_probability and reachable share per id, oracle one-step success).
+Every rate is also given as a ratio to a reference workload timed in the same run (numpy: 200
+products of 64x64 matrices), because the machine is noisy (+-40 %).
+
+    python bench/bench_env.py [--steps 2000] [--episodes 100] [--json OUT]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import envs
+
+
+def rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2 ** 20
+
+
+def reference_rate(reps: int = 50) -> float:
+    """Reference workloads per second (one = 200 products of 64x64 float64 matrices)."""
+    a = np.random.default_rng(0).normal(size=(64, 64))
+    t = time.perf_counter()
+    for _ in range(reps):
+        for _ in range(200):
+            a @ a
+    return reps / (time.perf_counter() - t)
+
+
+def actions_by_kind(env, n: int, rng) -> tuple[np.ndarray, np.ndarray]:
+    """n analytically rejected actions and n in-C-space actions of the current task."""
+    u = env.unwrapped
+    rej, acc = [], []
+    while len(rej) < n or len(acc) < n:
+        a = rng.uniform(-1, 1, size=(4096, 6))
+        ok = u.task.check.ok(u.task.action_map.poses(a))
+        rej += list(a[~ok])
+        acc += list(a[ok])
+    return np.array(rej[:n], np.float32), np.array(acc[:n], np.float32)
+
+
+def step_rate(env, actions) -> tuple[float, int]:
+    t = time.perf_counter()
+    rendered = 0
+    for a in actions:
+        *_, info = env.step(a)
+        rendered += info["render_ok"] is not None
+    return len(actions) / (time.perf_counter() - t), rendered
+
+
+def run(steps: int, episodes: int) -> dict:
+    out: dict = {"reference_per_s": reference_rate()}
+    rng = np.random.default_rng(0)
+    r0 = rss_mb()
+    env = gym.make("CSpaceGym/ViewpointSearch-v0", features=["f1"], max_episode_steps=10 ** 9)
+    env.reset(seed=0)
+    out["rss_one_env_mb"] = rss_mb()
+    out["rss_env_increment_mb"] = rss_mb() - r0
+    rej, acc = actions_by_kind(env, steps, rng)
+    out["rejected_steps_per_s"], _ = step_rate(env, rej)
+    # in-C-space actions do not terminate here (max_episode_steps huge, success ends only the
+    # episode flag): reset between them to keep the task
+    t = time.perf_counter()
+    rendered = 0
+    for a in acc[: steps // 4]:
+        *_, te, tr, info = env.step(a)
+        rendered += info["render_ok"] is not None
+        if te or tr:
+            env.reset(seed=0)
+    out["render_checked_steps_per_s"] = (steps // 4) / (time.perf_counter() - t)
+    out["render_checked_share"] = rendered / (steps // 4)
+    mix = np.empty((steps // 2, 6), np.float32)
+    mix[0::2], mix[1::2] = rej[: steps // 4], acc[: steps // 4]
+    t = time.perf_counter()
+    for a in mix:
+        *_, te, tr, _ = env.step(a)
+        if te or tr:
+            env.reset(seed=0)
+    out["mix_steps_per_s"] = len(mix) / (time.perf_counter() - t)
+    env.close()
+    for k in ("rejected_steps_per_s", "render_checked_steps_per_s", "mix_steps_per_s"):
+        out[k.replace("_per_s", "_ratio_to_reference")] = out[k] / out["reference_per_s"]
+    out["ids"] = {}
+    for env_id in [i for i in envs.ENV_IDS if "Dense" not in i]:
+        e = gym.make(env_id)
+        p, reach, textbook, wins, t_reset = [], [], [], 0, 0.0
+        for s in range(episodes):
+            t = time.perf_counter()
+            _, info = e.reset(seed=10_000 + s)
+            t_reset += time.perf_counter() - t
+            p.append(info["random_success_probability"])
+            reach.append(info["reachable_share"])
+            textbook.append(info["textbook_ok"])
+            a = e.unwrapped.sample_valid_action()
+            wins += bool(a is not None and e.step(a)[4]["success"])
+        e.reset(seed=0)
+        e.action_space.seed(0)
+        out["ids"][env_id] = {"episodes": episodes, "random_success_probability_mean": float(np.mean(p)),
+                              "reachable_share_mean": float(np.mean(reach)),
+                              "textbook_blocked_share": 1.0 - float(np.mean(textbook)),
+                              "oracle_one_step_success": wins / episodes, "reset_s_mean": t_reset / episodes}
+        e.close()
+    return out
+
+
+def random_agent_rate(env_id: str, episodes: int) -> dict:
+    """One-step success of uniform random actions against the mean random_success_probability."""
+    e = gym.make(env_id)
+    e.action_space.seed(1)
+    p, wins = [], 0
+    for s in range(episodes):
+        _, info = e.reset(seed=20_000 + s)
+        p.append(info["random_success_probability"])
+        wins += e.step(e.action_space.sample())[4]["success"]
+    e.close()
+    rate = wins / episodes
+    return {"episodes": episodes, "random_one_step_success": rate,
+            "ci95_halfwidth": 1.96 * float(np.sqrt(max(rate * (1 - rate), 1e-12) / episodes)),
+            "mean_random_success_probability": float(np.mean(p))}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--random-episodes", type=int, default=1000)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    out = run(args.steps, args.episodes)
+    out["random_agent"] = {i: random_agent_rate(i, args.random_episodes)
+                           for i in ("CSpaceGym/ViewpointSearch-v0", "CSpaceGym/ViewpointSearchRandom-v0")}
+    print(json.dumps(out, indent=2))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(out, f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,130 @@
+"""The env's analytic check of a pose (no pybullet): joint C-space membership, per constraint.
+
+Constraint keys and margins (>= 0 satisfied; mm unless noted):
+
+``frustum[d]``, ``depth[d]``, ``kinematic[d]``, ``incidence[d]`` (deg)
+    :func:`cspace_gym.check.check_viewpoint` (C1/C3, C5, C4, C2) for every device d;
+``occlusion[d]``
+    :class:`cspace_gym.spaces.occlusion_check.OcclusionTest` over the object body and the
+    occluders (C6, exact; strictly positive when clear);
+``workspace``
+    the robot workspace region of C8 (:func:`cspace_gym.spaces.workspace.workspace_regions`).
+
+``ok`` is the conjunction, i.e. membership of the joint C-space that
+:func:`cspace_gym.integrate.integrate` builds for the pose's orientation (the pointwise check and
+``CSpace.contains`` agree: ``tests/test_check.py``, ``tests/test_occlusion_check.py``).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from cspace_gym.transforms import incidence_angle
+from cspace_gym.spaces.occlusion_check import OcclusionTest
+from cspace_gym.spaces.workspace import ShellRegion, workspace_regions
+
+#: Constraint groups of the observation's fixed-size outcome vector, in order.
+GROUPS = ("frustum", "depth", "kinematic", "incidence", "occlusion", "workspace", "ik", "collision", "render")
+#: Margin scale per group for the observation (tanh(margin / scale)) and dense shaping.
+SCALES = {"frustum": 100.0, "depth": 100.0, "kinematic": 100.0, "incidence": 10.0, "occlusion": 20.0,
+          "workspace": 100.0}
+
+
+class AnalyticCheck:
+    """Analytic check of reference-device poses for a task's target features."""
+
+    def __init__(self, scene, targets):
+        self.sensor = scene.sensor
+        self.targets = list(targets)
+        self.robot = scene.robot
+        bodies = [scene.object_body, *scene.occluders] if scene.object_body is not None else list(scene.occluders)
+        self.occlusion = OcclusionTest(self.sensor, self.targets, bodies)
+        self._shell = None
+        if self.robot is not None and self.robot.workspace[0] == "shell":
+            self._shell = ShellRegion.from_robot(self.robot)
+        self.points = np.vstack([f.surface_points for f in self.targets])
+        self.normals = np.array([f.normal for f in self.targets])
+        self.kin = self.sensor.kinematic_error
+        self._dev = []
+        for name in self.sensor.device_names:
+            dev = self.sensor.device(name)
+            A, b = dev.frustum.halfspaces
+            A2, b2 = dev.accuracy_halfspaces()
+            T_rd = self.sensor.device_in_reference(name)
+            sup = None
+            if self.kin is not None:
+                allA = np.vstack([A, A2]) if len(A2) else A
+                sup = np.abs(allA @ T_rd[:3, :3].T) @ np.asarray(self.kin, float)
+            self._dev.append((name, A, b, A2, b2, T_rd, sup, dev.max_incidence))
+
+    def _view_margins(self, P: np.ndarray) -> tuple[dict, np.ndarray]:
+        """Same margins as :func:`cspace_gym.check.check_viewpoint` (tested), vectorised over
+        devices; also returns the device origins (n, D, 3)."""
+        m, origins = {}, []
+        for name, A, b, A2, b2, T_rd, sup, max_inc in self._dev:
+            T = P @ T_rd
+            R, o = T[:, :3, :3], T[:, :3, 3]
+            origins.append(o)
+            y = np.einsum("nji,nkj->nki", R, self.points[None] - o[:, None])
+            slack = b - y @ A.T
+            m[f"frustum[{name}]"] = slack.min(axis=(1, 2))
+            slack2 = b2 - y @ A2.T if len(A2) else None
+            if slack2 is not None:
+                m[f"depth[{name}]"] = slack2.min(axis=(1, 2))
+            if sup is not None:
+                both = (np.concatenate([slack, slack2], axis=-1) if slack2 is not None else slack) - sup
+                m[f"kinematic[{name}]"] = both.min(axis=(1, 2))
+            if max_inc is not None:
+                ang = incidence_angle(self.normals[None], R[:, None, :, 2])
+                m[f"incidence[{name}]"] = max_inc - ang.max(axis=1)
+        return m, np.stack(origins, 1)
+
+    def _workspace(self, P: np.ndarray) -> np.ndarray | None:
+        if self.robot is None:
+            return None
+        if self._shell is not None:
+            return self._shell.margin(P[:, :3, 3])
+        return np.array([workspace_regions(self.robot, T[:3, :3][None])[0].margin(T[None, :3, 3])[0] for T in P])
+
+    def margins(self, poses: np.ndarray) -> dict[str, np.ndarray]:
+        """Per-constraint margins of (n, 4, 4) poses (exact occlusion margins: use for few poses)."""
+        P = np.asarray(poses, float).reshape(-1, 4, 4)
+        m, origins = self._view_margins(P)
+        n, D = origins.shape[:2]
+        seg = self.occlusion.segment_margins(origins.reshape(-1, 3))
+        occ = seg.min(axis=1) if seg.shape[1] else np.full(n * D, np.inf)
+        if self.occlusion.buried:
+            occ[:] = -np.inf
+        occ = occ.reshape(n, D)
+        for j, d in enumerate(self.sensor.device_names):
+            m[f"occlusion[{d}]"] = occ[:, j]
+        w = self._workspace(P)
+        if w is not None:
+            m["workspace"] = w
+        return m
+
+    def ok(self, poses: np.ndarray) -> np.ndarray:
+        """(n,) membership, fast (Cyrus-Beck occlusion, no margins): for many poses."""
+        P = np.asarray(poses, float).reshape(-1, 4, 4)
+        m, _ = self._view_margins(P)
+        ok = np.logical_and.reduce([v >= 0 for v in m.values()]) if m else np.ones(len(P), bool)
+        w = self._workspace(P)
+        if w is not None:
+            ok &= w >= 0
+        idx = np.flatnonzero(ok)
+        if len(idx):
+            ok[idx] = self.occlusion.clear(P[idx])
+        return ok
+
+
+def satisfied(margins: dict) -> dict[str, bool]:
+    """Outcome per constraint: margin >= 0, occlusion strictly > 0 (hidden at 0 contact)."""
+    return {k: bool(v >= 0 if not k.startswith("occlusion") else v > 0) for k, v in margins.items()}
+
+
+def group_margins(margins: dict) -> dict[str, float]:
+    """Smallest margin per constraint group (over devices)."""
+    out: dict[str, float] = {}
+    for k, v in margins.items():
+        g = k.split("[", 1)[0]
+        out[g] = min(out.get(g, np.inf), float(v))
+    return out

@@ -1,0 +1,214 @@
+"""Task sampling for :class:`envs.viewpoint_env.ViewpointSearchEnv` (through the env's
+``np_random`` only).
+
+``fixed``
+    A built-in or pinned scene as it is (default ``academic``); one target feature per episode,
+    drawn uniformly (``options={"features": [...]}`` pins it).
+``randomised``
+    A scene family around a base scene (default ``comet``: COMET camera + projector, the
+    400 x 400 mm plate): the base scene's features and occluders are replaced by
+
+    * features (1, or 2-3 with ``multi``): kind planar (70 %) or convex (height 10/20/30 mm),
+      side 20/30/40/50 mm, centre uniform in +-120 mm on the plate's top surface, normal drawn in
+      a cone of :data:`NORMAL_CONE` (20 deg) around the surface normal (uniform tilt, uniform
+      azimuth), lifted so that every surface point lies >= 1 mm above the top surface;
+    * 1-3 box occluders, sides from :data:`OCCLUDER_SIDES`, random yaw; with probability
+      :data:`BLOCK_PROB` the first one is centred on a line of sight of the textbook viewpoint
+      (a random device and surface point, 30-70 % of the way from the point to the device); the
+      others (and all of them otherwise) uniformly in a region 100-500 mm above the plate,
+      +-300 mm around the feature, resampled (up to 20 times) while they block the textbook
+      viewpoint. Measured share of tasks whose textbook viewpoint is rejected: see the README /
+      ``bench/bench_env.py`` (``textbook_blocked``);
+    * the required orientation set: the reference device's maximal incidence (the action's
+      tilt cone, :mod:`envs.action`) from :data:`TILTS` and the alpha_z range from
+      :data:`ALPHA_RANGES`.
+
+``multi``
+    All features of the task at once (the action frame is the object frame at their centroid).
+
+Only solvable tasks are drawn unless ``options={"allow_unsolvable": True}``: a Monte-Carlo
+estimate over :data:`MC_SAMPLES` uniform actions must find joint-C-space poses and at least one
+of them must be reachable collision-free (see :func:`task_statistics`). Sizes are quantised so
+that pybullet shapes are shared between tasks (pybullet cannot free a collision shape).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from cspace_gym.bodies import box_mesh, make_body
+from cspace_gym.feature import Feature
+from cspace_gym.scene import load_scene
+from cspace_gym.transforms import make_transform, rot_z
+
+from .action import DEFAULT_TILT, ActionMap
+from .analytic import AnalyticCheck
+
+NORMAL_CONE = 20.0
+FEATURE_SIDES = (20.0, 30.0, 40.0, 50.0)
+CONVEX_HEIGHTS = (10.0, 20.0, 30.0)
+OCCLUDER_SIDES = (20.0, 30.0, 40.0, 60.0)
+BLOCK_PROB = 0.5
+TILTS = (20.0, 25.0, 30.0, 35.0)
+ALPHA_RANGES = (90.0, 180.0)
+MC_SAMPLES = 2048
+REACH_SAMPLES = 8
+PATCH_THICKNESS = 0.4   # as envs.cell.PATCH_THICKNESS
+MIN_PATCH = 2.0
+
+
+@dataclass
+class Task:
+    """One episode's task. ``scene``: the task's scene (its features and occluders are the
+    task's); ``targets``: the features to acquire; ``action_map``: the action region;
+    ``boxes``: cell bodies a randomised task adds, ``(name, half_extents_mm, pose_mm, feature)``."""
+
+    kind: str
+    scene: object
+    targets: tuple
+    action_map: ActionMap
+    key: tuple | None = None
+    mc_seed: int = 0
+    boxes: tuple = ()
+    stats: dict = field(default_factory=dict)
+    _check: AnalyticCheck | None = field(default=None, repr=False)
+
+    @property
+    def check(self) -> AnalyticCheck:
+        if self._check is None:
+            self._check = AnalyticCheck(self.scene, self.targets)
+        return self._check
+
+    @property
+    def textbook_pose(self) -> np.ndarray:
+        return self.action_map.pose(np.zeros(6))
+
+
+def make_action_map(scene, targets, alpha_range: float = 180.0) -> ActionMap:
+    ref = scene.sensor.device(scene.sensor.reference)
+    tilt = scene.sensor.max_incidence or DEFAULT_TILT
+    if len(targets) == 1:
+        frame = np.asarray(targets[0].pose, float)
+    else:
+        frame = make_transform(scene.object_pose[:3, :3], np.mean([f.position for f in targets], axis=0))
+    return ActionMap(frame, ref.frustum.near, ref.frustum.far, tilt, alpha_range)
+
+
+# ---------------------------------------------------------------------------- fixed / multi
+def fixed_task(scene, rng: np.random.Generator, multi: bool = False, features=None) -> Task:
+    names = [f.name for f in scene.features]
+    if features:
+        targets = tuple(scene.feature(n) for n in features)
+    elif multi:
+        targets = tuple(scene.features)
+    else:
+        targets = (scene.features[int(rng.integers(len(names)))],)
+    key = (scene.source, tuple(f.name for f in targets))
+    seed = sum((i + 1) * ord(c) for i, c in enumerate("|".join(key[1])))   # fixed per task
+    return Task("multi" if len(targets) > 1 else "fixed", scene, targets, make_action_map(scene, targets), key, seed)
+
+
+# ---------------------------------------------------------------------------- randomised
+def _feature(rng, name, obj_pose) -> Feature:
+    side = float(rng.choice(FEATURE_SIDES))
+    convex = rng.random() < 0.3
+    height = float(rng.choice(CONVEX_HEIGHTS)) if convex else 0.0
+    tilt = float(np.degrees(np.arccos(1 - rng.random() * (1 - np.cos(np.radians(NORMAL_CONE))))))
+    azim = float(rng.uniform(-180.0, 180.0))
+    xy = rng.uniform(-120.0, 120.0, size=2)
+    lift = side / np.sqrt(2) * np.sin(np.radians(tilt)) + 1.0
+    local = Feature.from_euler(name, [xy[0], xy[1], lift], [azim, tilt, 0.0], length=side, height=height,
+                               kind="convex" if convex else "planar")
+    return local.transformed(obj_pose)
+
+
+def _box_body(name, ext, centre, yaw):
+    T = make_transform(rot_z(yaw), centre)
+    return make_body(name, box_mesh(ext)).transformed(T), T
+
+
+def _patch(f: Feature):
+    """Cell patch of a feature (as envs.cell.Cell._add_feature): (half extents, pose)."""
+    side = max(float(f.length), MIN_PATCH)
+    z_lo, z_hi = (0.0, float(f.height)) if f.kind == "convex" else (0.0, PATCH_THICKNESS)
+    T = np.asarray(f.pose, float) @ make_transform(np.eye(3), [0.0, 0.0, (z_lo + z_hi) / 2])
+    return np.array([side / 2, side / 2, (z_hi - z_lo) / 2]), T
+
+
+def randomised_task(base, rng: np.random.Generator, multi: bool = False) -> Task:
+    obj = base.object_pose
+    n_feat = int(rng.integers(2, 4)) if multi else 1
+    feats = tuple(_feature(rng, f"g{i + 1}", obj) for i in range(n_feat))
+    tilt = float(rng.choice(TILTS))
+    alpha = float(rng.choice(ALPHA_RANGES))
+    ref = base.sensor.reference
+    devs = tuple(replace(d, max_incidence=tilt) if d.name == ref else d for d in base.sensor.devices)
+    sensor = replace(base.sensor, devices=devs, transforms=dict(base.sensor.transforms))
+    scene = replace(base, sensor=sensor, features=feats, object_features=(), occluders=())
+    amap = make_action_map(scene, feats, alpha)
+    T0 = amap.pose(np.zeros(6))
+    origins = np.array([(T0 @ sensor.device_in_reference(d))[:3, 3] for d in sensor.device_names])
+    pts = np.vstack([f.surface_points for f in feats])
+    centre = np.mean([f.position for f in feats], axis=0)
+    up = obj[:3, 2]
+    occ, boxes = [], []
+    free_ok = AnalyticCheck(scene, feats).ok(T0[None])[0]
+    block = rng.random() < BLOCK_PROB
+    for k in range(int(rng.integers(1, 4))):
+        ext = rng.choice(OCCLUDER_SIDES, size=3).astype(float)
+        yaw = float(rng.uniform(-90.0, 90.0))
+        for _ in range(20):
+            if block and k == 0:
+                g, o = pts[rng.integers(len(pts))], origins[rng.integers(len(origins))]
+                c = g + rng.uniform(0.3, 0.7) * (o - g)
+            else:
+                lateral = rng.uniform(-300.0, 300.0, size=2)
+                c = centre + obj[:3, 0] * lateral[0] + obj[:3, 1] * lateral[1] + up * rng.uniform(100.0, 500.0)
+            body, T = _box_body(f"o{k + 1}", ext, c, yaw)
+            if (block and k == 0) or not free_ok:
+                break
+            if AnalyticCheck(replace(scene, occluders=(body,)), feats).ok(T0[None])[0]:
+                break
+        occ.append(body)
+        boxes.append((f"occluder:o{k + 1}", ext / 2, T, None))
+    for f in feats:
+        half, T = _patch(f)
+        boxes.append((f"feature:{f.name}", half, T, f.name))
+    scene = replace(scene, occluders=tuple(occ))
+    return Task("randomised", scene, feats, amap, None, int(rng.integers(2 ** 31)), tuple(boxes))
+
+
+# ---------------------------------------------------------------------------- statistics
+def task_statistics(task: Task, reachable, samples: int = MC_SAMPLES, reach_samples: int = REACH_SAMPLES) -> dict:
+    """Monte-Carlo figures of a task, seeded by ``task.mc_seed`` (deterministic):
+
+    * ``random_success_probability``: share of ``samples`` uniform actions (each with its own
+      orientation drawn from the action distribution: ``samples`` orientations) whose pose is
+      in the joint C-space (:class:`envs.analytic.AnalyticCheck`, exact membership), with its
+      binomial standard error ``..._se``;
+    * ``cspace_volume_mm3``: that share times the position box volume (the expected volume of
+      the joint C-space inside the action region over the action's orientations);
+    * ``reachable_share``: of up to ``reach_samples`` of those C-space poses, the share that
+      ``reachable(T)`` (collision-free IK) accepts: the gap between the C-space and what the
+      reward also requires; ``solvable``: at least one reachable C-space pose found;
+    * ``textbook_ok``: the textbook viewpoint (action 0) is in the joint C-space;
+    * ``valid_actions``: the reachable C-space actions found (the oracle's fallback)."""
+    rng = np.random.default_rng(task.mc_seed)
+    amap = task.action_map
+    a = amap.sample(samples, rng)
+    ok = task.check.ok(amap.poses(a))
+    p = float(ok.mean())
+    good = a[ok]
+    tested = good[:reach_samples]
+    reach = [bool(reachable(amap.pose(x))) for x in tested]
+    return {"random_success_probability": p, "random_success_probability_se": float(np.sqrt(p * (1 - p) / samples)),
+            "cspace_volume_mm3": p * amap.region_volume, "mc_samples": samples,
+            "reachable_share": float(np.mean(reach)) if reach else 0.0, "reach_tested": len(reach),
+            "solvable": bool(any(reach)), "textbook_ok": bool(task.check.ok(task.textbook_pose[None])[0]),
+            "valid_actions": tested[np.array(reach, bool)] if reach else np.zeros((0, 6))}
+
+
+def base_scene(kind: str, scene=None):
+    """The base scene of a task kind (``options["scene"]`` overrides)."""
+    return load_scene(scene if scene is not None else ("comet" if kind == "randomised" else "academic"))

@@ -1,0 +1,327 @@
+"""``ViewpointSearchEnv``: find a pose of the Fanuc-held sensor from which every device sees the
+target features, rewarded by the joint C-space and confirmed by rendering."""
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+from cspace_gym.integrate import integrate
+
+from . import fanuc
+from .analytic import GROUPS, SCALES, group_margins, satisfied
+from .cell import Cell
+from .observation import (depth_vector, observation_space, outcome_vectors, sensor_vector, task_part)
+from .render import RenderCheck
+from .scene_camera import scene_image
+from .tasks import base_scene, fixed_task, randomised_task, task_statistics
+from .verify import render_confirms
+
+STEP_COST = 0.01
+SHAPING = 0.05
+DELTA_SCALE = 0.25
+MAX_TASK_DRAWS = 100
+ORACLE_ORIENTATIONS = 30
+ORACLE_POSITIONS = 16
+
+
+class ViewpointSearchEnv(gym.Env):
+    """Viewpoint search for a FANUC M-20iA carrying a multi-device sensor (pybullet cell).
+
+    ## Action Space
+    ``Box(-1, 1, (6,), float32)``: a reference-device pose in the task frame (:mod:`envs.action`):
+    position x, y in +-300 mm and z along the normal in [near, far] of the reference device
+    (COMET camera: 400-800 mm); orientation relative to the null orientation, alpha_z in
+    +-``alpha_range`` (180 deg; randomised tasks 90 or 180) and a tilt cone of half-angle the
+    scene's max incidence (30 deg when it has none; randomised tasks 20-35 deg). The zero action is
+    the textbook viewpoint. ``action_mode="delta"``: the commanded action is
+    ``clip(current + 0.25 a, -1, 1)``. Out-of-range components are clipped to [-1, 1]; NaN or
+    inf raise ``ValueError``.
+
+    ## Observation Space
+    ``Dict`` (:mod:`envs.observation`): ``features`` (target poses in the robot base frame, size,
+    kind), ``occluders`` (nearest bounding spheres, padded), ``sensor_pose`` (reached),
+    ``action`` (current pose in action coordinates), ``constraints`` / ``margins`` (last outcome
+    per constraint group), ``orientation_bounds``; ``depth`` (reference device depth image) with
+    ``obs_depth=True``.
+
+    ## Rewards
+    Success = the reached pose is in the joint C-space (every constraint of
+    :mod:`envs.analytic`) AND rendering confirms every surface point of every target for every
+    device (:func:`envs.verify.render_confirms`) AND analytic IK found a collision-free
+    solution. ``reward_mode="sparse"``: 1 on success, -0.01 otherwise. ``"dense"``: the same
+    plus a shaping term in [-0.05, 0]: -0.05 times the mean over constraint groups of
+    ``clip(-margin / scale, 0, 1)`` (scales in :data:`envs.analytic.SCALES`; unreachable or in
+    collision counts as 1). Success pays 1 and ends the episode, every other step pays at most
+    -0.01: a success at any step k <= 20 returns >= 1 - 19 * 0.06 = -0.14 > -0.2, the best
+    return of an episode without success, so hovering near the boundary never pays.
+
+    ## Starting State
+    ``reset`` draws a task (:mod:`envs.tasks`) from ``self.np_random``; the robot is at its
+    zero joints, the current action is 0 (the textbook viewpoint, for delta mode).
+
+    ## Episode End
+    Terminated on success; truncated after ``max_episode_steps`` (20) steps.
+
+    ## Arguments
+    ``task`` ("fixed" | "randomised"), ``multi`` (all features of the task at once), ``scene``
+    (built-in name or YAML path; default academic / comet for randomised), ``features``
+    (pinned target names), ``reward_mode`` ("sparse" | "dense"), ``action_mode`` ("absolute" |
+    "delta"), ``max_episode_steps``, ``obs_depth``, ``render_mode`` ("rgb_array" |
+    "depth_array"). ``reset(options=...)``: ``scene``, ``features``, ``allow_unsolvable``.
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "depth_array"], "render_fps": 4}
+
+    def __init__(self, task: str = "fixed", multi: bool = False, scene: str | None = None, features=None,
+                 reward_mode: str = "sparse", action_mode: str = "absolute", max_episode_steps: int = 20,
+                 obs_depth: bool = False, render_mode: str | None = None):
+        if task not in ("fixed", "randomised"):
+            raise ValueError(f"task must be 'fixed' or 'randomised', got {task!r}")
+        if reward_mode not in ("sparse", "dense"):
+            raise ValueError(f"reward_mode must be 'sparse' or 'dense', got {reward_mode!r}")
+        if action_mode not in ("absolute", "delta"):
+            raise ValueError(f"action_mode must be 'absolute' or 'delta', got {action_mode!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self._kwargs = dict(task=task, multi=multi, scene=scene, features=features, reward_mode=reward_mode,
+                            action_mode=action_mode, max_episode_steps=max_episode_steps, obs_depth=obs_depth,
+                            render_mode=render_mode)
+        self.task_kind, self.multi, self.features = task, bool(multi), features
+        self.reward_mode, self.action_mode = reward_mode, action_mode
+        self.max_episode_steps, self.obs_depth, self.render_mode = int(max_episode_steps), bool(obs_depth), render_mode
+        self.cell = None
+        self._closed = False
+        self._stats_cache: dict = {}
+        self._check_cache: dict = {}
+        self._task_bodies: list = []
+        self._load_scene(scene)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (6,), np.float32)
+        self.observation_space = observation_space(self.base.sensor, self.obs_depth)
+        self.task = None
+
+    # ------------------------------------------------------------------ scene / cell
+    def _load_scene(self, scene):
+        self.base = base_scene(self.task_kind, scene)
+        self._scene_arg = scene
+        if self.cell is not None:
+            self.cell.close()
+        from dataclasses import replace
+
+        cell_scene = self.base if self.task_kind == "fixed" else replace(self.base, features=(), occluders=())
+        self.cell = Cell(cell_scene)
+        self.renderer = RenderCheck(self.cell)
+        self._task_bodies = []
+        self._home = self.cell.q.copy()
+
+    def _install(self, task):
+        for name in self._task_bodies:
+            self.cell.remove(name)
+            self.cell.feature_bodies.pop(name.split(":", 1)[1], None)
+        self._task_bodies = []
+        for name, half, pose, feat in task.boxes:
+            self.cell.add_box(name, half, pose)
+            if feat is not None:
+                self.cell.feature_bodies[feat] = name
+            self._task_bodies.append(name)
+
+    def _reachable(self, T) -> bool:
+        return bool(self.cell.solve_ik(T, max_solutions=1))
+
+    def _statistics(self, task):
+        key = task.key
+        if key is not None and key in self._stats_cache:
+            return self._stats_cache[key]
+        st = task_statistics(task, self._reachable)
+        if key is not None:
+            self._stats_cache[key] = st
+        return st
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - {"scene", "features", "allow_unsolvable"}
+        if unknown:
+            raise ValueError(f"reset options: unknown keys {sorted(unknown)}")
+        if "scene" in options and options["scene"] != self._scene_arg:
+            self._load_scene(options["scene"])
+        feats = options.get("features", self.features)
+        rng = self.np_random
+        for _ in range(MAX_TASK_DRAWS):
+            if self.task_kind == "fixed":
+                task = fixed_task(self.base, rng, self.multi, feats)
+            else:
+                task = randomised_task(self.base, rng, self.multi)
+            self._install(task)
+            if task.key is not None:      # fixed tasks: reuse the analytic check and the statistics
+                task._check = self._check_cache.setdefault(task.key, task.check)
+            task.stats = self._statistics(task)
+            if task.stats["solvable"] or options.get("allow_unsolvable", False):
+                break
+        else:
+            raise RuntimeError(f"no solvable task in {MAX_TASK_DRAWS} draws")
+        self.task = task
+        self._oracle_seed = int(rng.integers(2 ** 63))
+        self._oracle_rng = np.random.default_rng(self._oracle_seed)
+        self.cell.place(self._home)
+        self._q = self._home.copy()
+        self._steps = 0
+        self._a = np.zeros(6)
+        self._last = (None, None)
+        self._task_obs = task_part(task)
+        return self._obs(), self._info_base()
+
+    def _info_base(self) -> dict:
+        st = self.task.stats
+        return {"in_cspace": False, "render_ok": None, "ik_ok": False, "collision_free": None, "success": False,
+                "cspace_volume_mm3": st["cspace_volume_mm3"],
+                "random_success_probability": st["random_success_probability"],
+                "reachable_share": st["reachable_share"], "textbook_ok": st["textbook_ok"],
+                "task": self.task.kind, "targets": ",".join(f.name for f in self.task.targets)}
+
+    def _obs(self) -> dict:
+        c, m = outcome_vectors(*self._last)
+        obs = {**{k: v.copy() for k, v in self._task_obs.items()},
+               "sensor_pose": sensor_vector(self._reached()),
+               "action": self._a.astype(np.float32), "constraints": c, "margins": m}
+        if self.obs_depth:
+            self._sync()
+            ref = self.base.sensor.reference
+            depth, _ = self.renderer.device_image(ref, width=self.observation_space["depth"].shape[1])
+            obs["depth"] = depth_vector(depth, self.base.sensor.device(ref).frustum.far)
+        return obs
+
+    def step(self, action):
+        if self.task is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (6,):
+            raise ValueError(f"action must have shape (6,), got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {a.tolist()}")
+        a = np.clip(a, -1.0, 1.0)
+        if self.action_mode == "delta":
+            a = np.clip(self._a + DELTA_SCALE * a, -1.0, 1.0)
+        self._a = a
+        self._steps += 1
+        task, cell = self.task, self.cell
+        T = task.action_map.pose(a)
+        sols = fanuc.inverse_kinematics(cell.tool0_target(T), self._q)
+        ik_ok = len(sols) > 0
+        if ik_ok:                               # the nearest IK solution; the pose it reaches (FK)
+            self._q = sols[0].copy()
+        T_eval = self._reached() if ik_ok else T
+        margins = {k: float(v[0]) for k, v in task.check.margins(T_eval[None]).items()}
+        sat = satisfied(margins)
+        in_cspace = all(sat.values())
+        placed = render_ok = None               # None: not evaluated (analytically rejected)
+        if in_cspace and ik_ok:                 # nearest collision-free solution, else stay at the nearest
+            placed = False
+            for q in sols:
+                cell.place(q)
+                if cell.collision_free():
+                    placed = True
+                    self._q = q.copy()
+                    break
+            if placed:
+                render_ok = bool(render_confirms(self.renderer.check(list(task.targets)), task.scene.sensor))
+        success = bool(in_cspace and placed and render_ok)
+        groups = {g: all(v for k, v in sat.items() if k.split("[", 1)[0] == g) for g in GROUPS
+                  if any(k.split("[", 1)[0] == g for k in sat)}
+        groups.update(ik=ik_ok, collision=placed, render=render_ok)
+        self._last = (groups, margins)
+        reward = 1.0 if success else -STEP_COST
+        if self.reward_mode == "dense" and not success:
+            reward += self.shaping(margins, ik_ok, placed is not False)
+        terminated = success
+        truncated = (not terminated) and self._steps >= self.max_episode_steps
+        info = self._info_base()
+        info.update(in_cspace=bool(in_cspace), render_ok=render_ok, ik_ok=bool(ik_ok), collision_free=placed,
+                    success=success,
+                    constraints=sat, margins=margins,
+                    violated=",".join(k for k, v in sat.items() if not v))
+        return self._obs(), float(reward), terminated, truncated, info
+
+    def _reached(self) -> np.ndarray:
+        """Reference device pose of the current joints (numpy FK, as ``Cell.reached_pose``)."""
+        return self.cell.base @ fanuc.forward_kinematics(self._q) @ self.cell.mount
+
+    def _sync(self):
+        """Bring the pybullet robot to the env's joints (it is moved lazily: only collision
+        checks and rendering need it)."""
+        if not np.array_equal(self.cell.q, self._q):
+            self.cell.place(self._q)
+
+    @staticmethod
+    def shaping(margins: dict, ik_ok: bool, collision_free: bool) -> float:
+        """Dense shaping in [-SHAPING, 0]: violations only (see Rewards)."""
+        gm = group_margins(margins)
+        v = [float(np.clip(-gm[g] / SCALES[g], 0.0, 1.0)) if np.isfinite(gm[g]) else float(gm[g] < 0)
+             for g in gm if g in SCALES]
+        v.append(0.0 if (ik_ok and collision_free) else 1.0)     # unreachable or in collision
+        return -SHAPING * float(np.mean(v))
+
+    # ------------------------------------------------------------------ oracle
+    def sample_valid_action(self, rng: np.random.Generator | None = None) -> np.ndarray | None:
+        """An action whose pose is drawn from the joint C-space (uniform in the convex part of
+        C1-C5/C7 inside the action region for an orientation drawn from the action
+        distribution, rejecting occlusion (C6) and workspace (C8) by the exact analytic check),
+        reachable collision-free by analytic IK; ``None`` when the task has no solution.
+        ``rng`` defaults to a generator seeded at reset (the env's ``np_random`` is untouched)."""
+        if self.task is None:
+            raise RuntimeError("call reset() before sample_valid_action()")
+        rng = self._oracle_rng if rng is None else rng
+        task = self.task
+        amap, sensor = task.action_map, task.scene.sensor
+        box = amap.position_box()
+        for _ in range(ORACLE_ORIENTATIONS):
+            a = amap.sample(1, rng)
+            R = amap.rotations(a)
+            res = integrate(sensor, list(task.targets), R, bodies=(), robot=None, occlusion=None, volumes=False)
+            if res.is_empty:
+                continue
+            P = res.space().convex.intersect(box)
+            if P.is_empty:
+                continue
+            pos = P.sample(ORACLE_POSITIONS, rng)
+            T = np.broadcast_to(np.eye(4), (len(pos), 4, 4)).copy()
+            T[:, :3, :3], T[:, :3, 3] = R[0], pos
+            for Ti in T[task.check.ok(T)]:
+                if self._reachable(Ti):
+                    act = amap.action(Ti)
+                    if act is not None:
+                        return act
+        valid = task.stats.get("valid_actions", np.zeros((0, 6)))
+        if len(valid):
+            return valid[int(rng.integers(len(valid)))].astype(np.float32)
+        return None
+
+    # ------------------------------------------------------------------ render / lifecycle
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode")
+            return None
+        self._sync()
+        if self.render_mode == "depth_array":
+            depth, _ = self.renderer.device_image(self.base.sensor.reference, width=160)
+            return np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
+        return scene_image(self.cell, self.task)
+
+    def close(self):
+        if not self._closed:
+            self._closed = True
+            if self.cell is not None:
+                self.cell.close()
+
+    def __getstate__(self):
+        rng = self._np_random.bit_generator.state if self._np_random is not None else None
+        return {"kwargs": self._kwargs, "rng": rng}
+
+    def __setstate__(self, state):
+        self.__init__(**state["kwargs"])
+        if state["rng"] is not None:
+            self._np_random, _ = gym.utils.seeding.np_random(0)
+            self._np_random.bit_generator.state = state["rng"]
