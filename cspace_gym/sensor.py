@@ -148,6 +148,18 @@ class Sensor:
             return make_transform(np.eye(3), self.tcp)
         return self.device_in_reference(frame)
 
+    def with_reference(self, name: str) -> "Sensor":
+        """The same sensor with device ``name`` as the reference (positioning) device: every
+        transform is re-expressed in its frame. The TCP keeps its world position relative to
+        the devices; its axes become the new reference device's axes."""
+        from .transforms import invert
+
+        T_new = invert(self.device_in_reference(name))
+        tf = {d: T_new @ T for d, T in self.transforms.items() if d != name}
+        tcp = T_new[:3, :3] @ self.tcp + T_new[:3, 3]
+        err = None if self.kinematic_error is None else self.kinematic_error
+        return Sensor(self.devices, tf, reference=name, tcp=tcp, kinematic_error=err, name=self.name)
+
     @property
     def max_incidence(self) -> float | None:
         return self.device(self.reference).max_incidence
