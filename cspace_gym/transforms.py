@@ -19,6 +19,8 @@ Frame conventions (written down once, tested in ``tests/test_transforms.py``)
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .types import ArrayLike, EulerZYX, FloatArray, Rotation, Transform
@@ -53,6 +55,13 @@ def euler_zyx(angles: EulerZYX) -> Rotation:
     """Rotation from Z-Y-X Euler angles (alpha_z, beta_y, gamma_x) in degrees; vectorised over
     leading dimensions of ``angles`` (shape (..., 3))."""
     a = np.asarray(angles, dtype=float)
+    if a.shape == (3,):  # one rotation: closed form, no broadcasting (hot path of the env)
+        ca, sa = math.cos(math.radians(a[0])), math.sin(math.radians(a[0]))
+        cb, sb = math.cos(math.radians(a[1])), math.sin(math.radians(a[1]))
+        cg, sg = math.cos(math.radians(a[2])), math.sin(math.radians(a[2]))
+        return np.array([[ca * cb, ca * sb * sg - sa * cg, ca * sb * cg + sa * sg],
+                         [sa * cb, sa * sb * sg + ca * cg, sa * sb * cg - ca * sg],
+                         [-sb, cb * sg, cb * cg]])
     return rot_z(a[..., 0]) @ rot_y(a[..., 1]) @ rot_x(a[..., 2])
 
 

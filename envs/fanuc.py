@@ -107,6 +107,7 @@ def _skew(a):
 
 _K = [_skew(a) for a in JOINT_AXES]
 _K2 = [k @ k for k in _K]
+_I3 = np.eye(3)
 
 
 def _axis_rotations(j: int, theta: np.ndarray) -> np.ndarray:
@@ -124,6 +125,16 @@ def link_frames(q_deg) -> np.ndarray:
     q = np.radians(np.asarray(q_deg, dtype=float))
     if q.shape[-1] != 6:
         raise ValueError(f"expected joint vectors of length 6, got shape {q.shape}")
+    if q.ndim == 1:  # single joint vector: the same chain without batch broadcasting (env hot path)
+        out = np.zeros((6, 4, 4))
+        out[:, 3, 3] = 1.0
+        rot, pos = np.eye(3), np.zeros(3)
+        for j in range(6):
+            pos = pos + rot @ JOINT_ORIGINS_MM[j]
+            rot = rot @ (_I3 + math.sin(q[j]) * _K[j] + (1.0 - math.cos(q[j])) * _K2[j])
+            out[j, :3, :3] = rot
+            out[j, :3, 3] = pos
+        return out
     batch = q.shape[:-1]
     out = np.zeros(batch + (6, 4, 4))
     out[..., 3, 3] = 1.0
