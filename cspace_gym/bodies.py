@@ -245,14 +245,18 @@ def box_mesh(extents: ArrayLike) -> trimesh.Trimesh:
     return trimesh.creation.box(e)
 
 
+#: Convex features thinner than this (mm) get no solid (:func:`feature_body`).
+MIN_SOLID_MM = 1e-3
+
+
 def feature_body(feature) -> Body | None:
     """The solid of a convex 3D feature (its generalising l x l x h block standing on the
     surface, world frame), which occludes the *other* features; None for planar and concave
     features (a pocket lies inside the object). A feature does not occlude itself: the paper
     generalises e.g. a half-sphere by the corners of its bounding block, whose far base corners
     the block itself would always hide."""
-    if feature.kind != "convex" or feature.length <= 0:
-        return None
+    if feature.kind != "convex" or min(feature.length, feature.height) < MIN_SOLID_MM:
+        return None  # a block thinner than MIN_SOLID_MM hides nothing measurable
     mesh = box_mesh([feature.length, feature.length, feature.height])
     mesh.apply_translation([0.0, 0.0, feature.height / 2])
     mesh.apply_transform(feature.pose)

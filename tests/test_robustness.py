@@ -108,3 +108,13 @@ def test_inverted_mesh_is_rejected():
     m.invert()
     with pytest.raises(ValueError, match="body inv"):
         make_body("inv", m)
+
+
+def test_degenerate_convex_feature_gets_no_solid():
+    from cspace_gym.bodies import feature_body
+
+    thin = Feature.from_euler("f", [0, 0, 0], length=5.96e-8, height=1.0, kind="convex")
+    assert feature_body(thin) is None
+    cube = Feature.from_euler("c", [0, 0, 0], length=40, height=40, kind="convex")
+    assert feature_body(cube).mesh.volume == pytest.approx(64000)
+    assert feature_body(cube).mesh.bounds[0, 2] == pytest.approx(0.0)
