@@ -15,24 +15,11 @@ import numpy as np
 
 from cspace_gym import Feature, comet_pro_ae, euler_grid, world_rotations
 from cspace_gym.spaces import c1_space, c2_space, c3_space
+from timing import median_time, reference_workload  # noqa: E402
 
 
-def timeit(fn, repeat: int) -> float:
-    """Median wall time of ``fn()`` in seconds."""
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return float(np.median(times))
 
 
-def reference_workload() -> None:
-    """A fixed numpy workload: 100 products of 200x200 matrices."""
-    a = np.random.default_rng(0).random((200, 200))
-    for _ in range(100):
-        a = a @ a
-        a /= np.abs(a).max()
 
 
 def main(argv=None) -> dict:
@@ -43,11 +30,11 @@ def main(argv=None) -> dict:
     f0 = Feature.from_euler("f0", [0, 0, 0])
     f1 = Feature.from_euler("f1", [0, 0, 0], length=50)
     R1 = world_rotations(f0.rotation, [[170, 5, 45]])[0]
-    ref = timeit(reference_workload, max(5, args.repeat // 3))
+    ref = median_time(reference_workload, max(5, args.repeat // 3))
     rows = []
 
     def row(name, fn, repeat=args.repeat):
-        t = timeit(fn, repeat)
+        t = median_time(fn, repeat)
         rows.append((name, t))
         return t
 

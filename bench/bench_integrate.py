@@ -16,22 +16,11 @@ import numpy as np
 
 from cspace_gym.integrate import integrate_scene
 from cspace_gym.scene import load_scene
+from timing import median_time, reference_workload  # noqa: E402
 
 
-def median_time(fn, repeat):
-    ts = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-    return float(np.median(ts))
 
 
-def reference_workload() -> None:
-    a = np.random.default_rng(0).random((200, 200))
-    for _ in range(100):
-        a = a @ a
-        a /= np.abs(a).max()
 
 
 def academic_all_devices(scene):

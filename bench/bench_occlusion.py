@@ -20,19 +20,12 @@ from cspace_gym.bodies import icosahedron_mesh, make_body
 from cspace_gym.spaces import c3_space
 from cspace_gym.spaces.occlusion import c6_space, line_of_sight_clear, occlusion_holes
 from cspace_gym.transforms import pose
+from timing import median_time  # noqa: E402
 
 PAPER_C6_S = 1.32
 TARGET_S = 0.050
 
 
-def timeit(fn, repeat: int) -> float:
-    """Median wall time of ``fn()`` in seconds."""
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return float(np.median(times))
 
 
 def main(argv=None) -> dict:
@@ -59,7 +52,7 @@ def main(argv=None) -> dict:
     rows = []
 
     def row(name, fn, repeat=args.repeat):
-        t = timeit(fn, repeat)
+        t = median_time(fn, repeat)
         rows.append((name, t))
         return t
 

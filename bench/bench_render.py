@@ -23,6 +23,7 @@ sys.path.insert(0, str(ROOT))
 from envs.cell import Cell  # noqa: E402
 from envs.render import RenderCheck  # noqa: E402
 from envs.sim import projection_from_fov  # noqa: E402
+from timing import median_time  # noqa: E402
 
 
 def load(name):
@@ -36,13 +37,6 @@ def load(name):
     return load_scene(name)
 
 
-def median_ms(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(times))
 
 
 def main(argv=None):
@@ -65,7 +59,7 @@ def main(argv=None):
         poses = cell.device_poses()
         ref_dev = cell.sensor.reference
         proj = projection_from_fov(36.0, 64 / 48, 5.0, 1500.0)
-        ref_ms = median_ms(lambda: cell.sim.render(poses[ref_dev], proj, 64, 48), args.repeats)
+        ref_ms = 1e3 * median_time(lambda: cell.sim.render(poses[ref_dev], proj, 64, 48), args.repeats)
         print(f"scene {scene.name!r}: {len(cell.sensor.device_names)} devices, features {names}, "
               f"{cell.body_count()} bodies, resolution target {args.resolution} mm/px")
         print(f"reference: one plain 64x48 full-frame render = {ref_ms:.2f} ms\n")
@@ -73,17 +67,17 @@ def main(argv=None):
               f"{'mm/px':>7}  ROI sizes (px)            ok")
         per_dev = []
         for dev in cell.sensor.device_names:
-            ms_all = median_ms(lambda: rc.check(names, devices=[dev]), args.repeats)
-            ms_one = median_ms(lambda: rc.check([names[0]], devices=[dev]), args.repeats)
+            ms_all = 1e3 * median_time(lambda: rc.check(names, devices=[dev]), args.repeats)
+            ms_one = 1e3 * median_time(lambda: rc.check([names[0]], devices=[dev]), args.repeats)
             d = rc.check(names, devices=[dev], return_images=True).devices[dev]
             sizes = " ".join(f"{im['size'][0]}x{im['size'][1]}" for im in d.images if im["depth"] is not None)
             per_dev.append(ms_all)
             print(f"{dev:<7}{ms_all:>16.2f}{ms_all / ref_ms:>7.2f}{ms_one:>16.2f}{ms_one / ref_ms:>7.2f}"
                   f"{d.mm_per_px:>7.3f}  {sizes:<26}{d.ok}")
-        ms_check = median_ms(lambda: rc.check(names), args.repeats)
+        ms_check = 1e3 * median_time(lambda: rc.check(names), args.repeats)
         print(f"\nall {len(per_dev)} devices x {len(names)} features in one check: {ms_check:.2f} ms "
               f"({ms_check / len(per_dev):.2f} ms per device, {ms_check / ref_ms:.2f} x reference)")
-        ms_ik = median_ms(lambda: rc.check(names, T), max(5, args.repeats // 3))
+        ms_ik = 1e3 * median_time(lambda: rc.check(names, T), max(5, args.repeats // 3))
         print(f"with IK + collision filtering + placement first: {ms_ik:.2f} ms")
 
 

@@ -187,9 +187,11 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
             dt = time.perf_counter() - t
             total += dt
             vol = None
-            if not empty and (record and volumes or not nxt.is_convex):
-                vol = nxt.volume  # outside the timing; a mesh Boolean decides emptiness with holes
+            if not empty and not nxt.is_convex and not _has_sample(nxt):
+                vol = nxt.volume  # no candidate survived: a mesh Boolean decides (outside the timing)
                 empty = vol <= 0.0
+            if not empty and record and volumes and vol is None:
+                vol = nxt.volume
             steps.append(Step(name, desc, dt, vol, empty, None if empty else nxt))
             if empty:
                 return None, steps, name, total
@@ -211,6 +213,13 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
                 return space
         result._recompute = recompute
     return result
+
+
+def _has_sample(space: CSpace, n: int = 4096) -> bool:
+    """Cheap non-emptiness witness for a space with holes or regions: one of ``n`` seeded
+    candidates from the convex part is inside (a fixed seed keeps the result deterministic)."""
+    cand = space.convex.sample(n, np.random.default_rng(0))
+    return bool(space.contains(cand).any())
 
 
 def _incidence_note(sensor: Sensor, devs: Sequence[str]) -> str:

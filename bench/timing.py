@@ -1,0 +1,26 @@
+"""Shared timing helpers of the benchmark scripts (run as ``python bench/<script>.py``, which
+puts this folder on ``sys.path``)."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+
+def median_time(fn, repeat: int) -> float:
+    """Median wall time of ``fn()`` over ``repeat`` calls, in seconds."""
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
+
+
+def reference_workload() -> None:
+    """A fixed numpy workload (100 products of 200x200 matrices) that every benchmark times in
+    the same run, so figures can be given as ratios on this noisy machine."""
+    a = np.random.default_rng(0).random((200, 200))
+    for _ in range(100):
+        a = a @ a
+        a /= np.abs(a).max()
