@@ -8,6 +8,8 @@ import sys
 
 from cspace_gym.commands import add_demo, add_sample
 from envs.commands import add_verify
+from agents.evaluate import add_evaluate
+from agents.train import add_train
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -16,6 +18,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_demo(sub)
     add_sample(sub)
     add_verify(sub)
+    add_train(sub)
+    add_evaluate(sub)
     return ap
 
 

@@ -130,6 +130,11 @@ class ViewpointSearchEnv(gym.Env):
     def _reachable(self, T) -> bool:
         return bool(self.cell.solve_ik(T, max_solutions=1))
 
+    def reachable(self, T) -> bool:
+        """Whether analytic IK finds a collision-free configuration that puts the reference
+        device at world pose ``T`` (4x4, mm). Public for agents and evaluation."""
+        return self._reachable(T)
+
     def _statistics(self, task):
         key = task.key
         if key is not None and key in self._stats_cache:
