@@ -9,9 +9,7 @@ as a ratio against a reference workload measured in the same run (this machine i
 from __future__ import annotations
 
 import argparse
-import time
 
-import numpy as np
 
 from cspace_gym import Feature, comet_pro_ae, euler_grid, world_rotations
 from cspace_gym.spaces import c1_space, c2_space, c3_space

@@ -10,7 +10,6 @@ figures can be compared across noisy machines. Medians of ``--repeats`` runs.
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import numpy as np

@@ -10,7 +10,6 @@ numpy workload timed in the same run (this machine is noisy).
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 

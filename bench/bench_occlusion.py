@@ -11,7 +11,6 @@ measured in the same run (this machine is noisy). Paper: ray casting 0.7 s, C6 1
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 

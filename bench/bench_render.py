@@ -13,7 +13,6 @@ the ROI sizes and the mm/px reached at each feature's farthest point. Medians of
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import numpy as np

@@ -20,7 +20,7 @@ import numpy as np
 
 from .polytope import Polytope
 from .transforms import make_transform
-from .types import BoolArray, FloatArray, Transform, ArrayLike
+from .types import BoolArray, FloatArray, ArrayLike
 
 
 @runtime_checkable

@@ -9,9 +9,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import envs
 from envs import ENV_IDS
-from envs.viewpoint_env import SHAPING, STEP_COST, ViewpointSearchEnv
+from envs.viewpoint_env import SHAPING, STEP_COST
 
 SPARSE = [i for i in ENV_IDS if "Dense" not in i]
 
@@ -289,7 +288,6 @@ def test_no_growth(env_id):
     e.reset(seed=0)
     e.action_space.seed(0)
     base = u.cell.body_count() - len(u._task_bodies)
-    rss = []
     for i in range(10_000):
         _, _, te, tr, _ = e.step(e.action_space.sample())
         if te or tr:

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from cspace_gym import Feature, check_viewpoint, world_rotations
+from cspace_gym import check_viewpoint, world_rotations
 from cspace_gym.sensor import comet_pro_ae
 from cspace_gym.spaces import c3_space, c4_space, c5_space
 

@@ -1,7 +1,6 @@
 """The rendering check (envs/render.py): confirmation from the textbook viewpoint, occlusion
 by an added box and by the robot itself, points outside the image, depth against the analytic
 distance, pixel placement, speed and body bookkeeping."""
-import time
 
 import numpy as np
 import pytest

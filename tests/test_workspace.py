@@ -1,7 +1,6 @@
 """C8 robot workspace: the half-sphere shell (exact membership and margin, meshed volume within the
 measured meshing error) and the FANUC M-20iA kinematic region (brute-force forward kinematics,
 agreement with the analytic IK of ``envs/fanuc.py``, manifold volume vs Monte Carlo)."""
-import time
 
 import numpy as np
 import pytest

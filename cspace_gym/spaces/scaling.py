@@ -77,7 +77,7 @@ def c3_deltas(frustum: Frustum, feature: Feature, euler_rel: ArrayLike) -> Float
         if a or b or g:
             raise ValueError("c3_scaling: the paper's 3D-feature deltas hold for the null rotation only")
         full = [h * tx + l / 2, h * ty + l / 2, h]
-        back, front = [2, 3, 6, 7], [0, 1, 4, 5]  # far plane (k = 3, 4, 7, 8 in the table's numbering)
+        back = [2, 3, 6, 7]  # far plane: k = 3, 4, 7, 8 in the table's numbering (front: k = 1, 2, 5, 6)
         if feature.kind == "concave":
             d[back] = full
         else:
