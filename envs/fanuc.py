@@ -108,6 +108,7 @@ def _skew(a):
 _K = [_skew(a) for a in JOINT_AXES]
 _K2 = [k @ k for k in _K]
 _I3 = np.eye(3)
+_LAST_FRAMES: list = [None, None]  # one-entry cache of link_frames for a single joint vector
 
 
 def _axis_rotations(j: int, theta: np.ndarray) -> np.ndarray:
@@ -126,6 +127,9 @@ def link_frames(q_deg) -> np.ndarray:
     if q.shape[-1] != 6:
         raise ValueError(f"expected joint vectors of length 6, got shape {q.shape}")
     if q.ndim == 1:  # single joint vector: the same chain without batch broadcasting (env hot path)
+        key = q.tobytes()
+        if _LAST_FRAMES[0] == key:   # the env asks for the frames of the same joints several times
+            return _LAST_FRAMES[1].copy()
         out = np.zeros((6, 4, 4))
         out[:, 3, 3] = 1.0
         rot, pos = np.eye(3), np.zeros(3)
@@ -134,6 +138,7 @@ def link_frames(q_deg) -> np.ndarray:
             rot = rot @ (_I3 + math.sin(q[j]) * _K[j] + (1.0 - math.cos(q[j])) * _K2[j])
             out[j, :3, :3] = rot
             out[j, :3, 3] = pos
+        _LAST_FRAMES[:] = [key, out.copy()]
         return out
     batch = q.shape[:-1]
     out = np.zeros(batch + (6, 4, 4))
