@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 
 
+import numpy as np
+
 from cspace_gym import Feature, comet_pro_ae, euler_grid, world_rotations
 from cspace_gym.spaces import c1_space, c2_space, c3_space
 from timing import median_time, reference_workload  # noqa: E402
@@ -48,6 +50,14 @@ def main(argv=None) -> dict:
         tm = row(f"C2 {n} orientations, manifold3d (+ volume)",
                  lambda: c2_space(s, f0.position, R, engine="manifold").volume, repeat=max(3, args.repeat // 10))
         ratios[n] = tm / th
+    pts = np.random.default_rng(1).uniform(-1500, 1500, (1_000_000, 3))
+    c3 = c3_space(s, f1, R1)
+    t_c3 = median_time(lambda: c3.contains(pts), 3)
+    R363 = world_rotations(f0.rotation, euler_grid([-10, -5, -5], [10, 5, 5], [10, 1, 1]))
+    c2big = c2_space(s, f0.position, R363).convex.reduced()
+    t_big = median_time(lambda: c2big.contains(pts[:100_000]), 3)
+    print(f"contains, C3 ({len(c3.convex.A)} rows): {len(pts) / t_c3:,.0f} points/s; "
+          f"C2 363 orientations reduced to {len(c2big.A)} facets: {100_000 / t_big:,.0f} points/s")
     print(f"reference workload: {ref * 1e3:.2f} ms")
     print(f"{'case':45s} {'median ms':>10s} {'x reference':>12s}")
     for name, t in rows:

@@ -41,6 +41,13 @@ def frame_geometry(sensor: Sensor, device: str, frame: str | None = None) -> Pos
     """Relative geometry of a device and a positioning frame (``"tcp"`` or a device name;
     default: the sensor's reference device)."""
     frame = sensor.reference if frame is None else frame
+    cache = sensor.__dict__.setdefault("_frame_geometry", {})  # the sensor is immutable
+    if (device, frame) not in cache:
+        cache[(device, frame)] = _frame_geometry(sensor, device, frame)
+    return cache[(device, frame)]
+
+
+def _frame_geometry(sensor: Sensor, device: str, frame: str) -> PositioningFrame:
     T_ref_P = sensor.frame_offset(frame)
     T_P_d = invert(T_ref_P) @ sensor.device_in_reference(device)
     R_P_d, t_P_d = T_P_d[:3, :3], T_P_d[:3, 3]
@@ -79,7 +86,7 @@ def device_space(sensor: Sensor, device: str, points: ArrayLike, rotations: Arra
     geo = frame_geometry(sensor, device, frame)
     R_ref = np.asarray(rotations, float).reshape(-1, 3, 3)
     pts = np.atleast_2d(np.asarray(points, float))
-    poly = geo.device.viewing_polytope(with_accuracy=accuracy)
+    poly = _viewing_polytope(geo.device, accuracy)
     R_ref_d = geo.R_ref_P @ geo.R_P_d
     R_d = R_ref @ R_ref_d
     A, b = _rows(poly.A, poly.b, R_d, geo.c, pts)
@@ -95,6 +102,13 @@ def device_space(sensor: Sensor, device: str, points: ArrayLike, rotations: Arra
         ideal_position(sensor, device, pts.mean(axis=0), R_ref[0], frame))
     R_P = R_ref @ geo.R_ref_P
     return CSpace(conv, R_P, geo.frame, label, meta={"device": device, "points": len(pts)})
+
+
+def _viewing_polytope(device: ImagingDevice, accuracy: bool) -> Polytope:
+    cache = device.__dict__.setdefault("_viewing_polytope", {})  # the device is immutable
+    if accuracy not in cache:
+        cache[accuracy] = device.viewing_polytope(with_accuracy=accuracy)
+    return cache[accuracy]
 
 
 def ideal_position(sensor: Sensor, device: str, point: ArrayLike, rotation: ArrayLike,
