@@ -31,6 +31,9 @@ NULL_ORIENTATION: Rotation = np.diag([1.0, -1.0, -1.0])
 
 
 def rot_x(deg: ArrayLike) -> FloatArray:
+    if np.ndim(deg) == 0:  # one angle: closed form (hot path)
+        c, s = math.cos(math.radians(float(deg))), math.sin(math.radians(float(deg)))
+        return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
     a = np.radians(np.asarray(deg, dtype=float))
     c, s = np.cos(a), np.sin(a)
     o, z = np.ones_like(a), np.zeros_like(a)
@@ -38,6 +41,9 @@ def rot_x(deg: ArrayLike) -> FloatArray:
 
 
 def rot_y(deg: ArrayLike) -> FloatArray:
+    if np.ndim(deg) == 0:  # one angle: closed form (hot path)
+        c, s = math.cos(math.radians(float(deg))), math.sin(math.radians(float(deg)))
+        return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
     a = np.radians(np.asarray(deg, dtype=float))
     c, s = np.cos(a), np.sin(a)
     o, z = np.ones_like(a), np.zeros_like(a)
@@ -45,6 +51,9 @@ def rot_y(deg: ArrayLike) -> FloatArray:
 
 
 def rot_z(deg: ArrayLike) -> FloatArray:
+    if np.ndim(deg) == 0:  # one angle: closed form (hot path)
+        c, s = math.cos(math.radians(float(deg))), math.sin(math.radians(float(deg)))
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     a = np.radians(np.asarray(deg, dtype=float))
     c, s = np.cos(a), np.sin(a)
     o, z = np.ones_like(a), np.zeros_like(a)
@@ -55,13 +64,15 @@ def euler_zyx(angles: EulerZYX) -> Rotation:
     """Rotation from Z-Y-X Euler angles (alpha_z, beta_y, gamma_x) in degrees; vectorised over
     leading dimensions of ``angles`` (shape (..., 3))."""
     a = np.asarray(angles, dtype=float)
-    if a.shape == (3,):  # one rotation: closed form, no broadcasting (hot path of the env)
+    if a.size == 3 and a.shape[-1] == 3:  # one rotation: closed form, no broadcasting (env hot path)
+        a = a.reshape(-1)
         ca, sa = math.cos(math.radians(a[0])), math.sin(math.radians(a[0]))
         cb, sb = math.cos(math.radians(a[1])), math.sin(math.radians(a[1]))
         cg, sg = math.cos(math.radians(a[2])), math.sin(math.radians(a[2]))
-        return np.array([[ca * cb, ca * sb * sg - sa * cg, ca * sb * cg + sa * sg],
-                         [sa * cb, sa * sb * sg + ca * cg, sa * sb * cg - ca * sg],
-                         [-sb, cb * sg, cb * cg]])
+        R = np.array([[ca * cb, ca * sb * sg - sa * cg, ca * sb * cg + sa * sg],
+                      [sa * cb, sa * sb * sg + ca * cg, sa * sb * cg - ca * sg],
+                      [-sb, cb * sg, cb * cg]])
+        return R.reshape(np.shape(angles)[:-1] + (3, 3))
     return rot_z(a[..., 0]) @ rot_y(a[..., 1]) @ rot_x(a[..., 2])
 
 

@@ -234,8 +234,11 @@ class ViewpointSearchEnv(gym.Env):
             if placed:
                 render_ok = bool(render_confirms(self.renderer.check(list(task.targets)), task.scene.sensor))
         success = bool(in_cspace and placed and render_ok)
-        groups = {g: all(v for k, v in sat.items() if k.split("[", 1)[0] == g) for g in GROUPS
-                  if any(k.split("[", 1)[0] == g for k in sat)}
+        groups: dict = {}
+        for k, v in sat.items():  # constraint "group[device]" -> group outcome (all devices)
+            g = k.split("[", 1)[0]
+            groups[g] = groups.get(g, True) and bool(v)
+        groups = {g: groups[g] for g in GROUPS if g in groups}
         groups.update(ik=ik_ok, collision=placed, render=render_ok)
         self._last = (groups, margins)
         reward = 1.0 if success else -STEP_COST
