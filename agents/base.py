@@ -17,12 +17,14 @@ them (only valid in the env's default ``action_mode="absolute"``, which it check
 """
 from __future__ import annotations
 
+import abc
+
 from typing import Any, Callable
 
 import numpy as np
 
 
-class Agent:
+class Agent(abc.ABC):
     """Base class: ``act(obs, info) -> action``, ``reset(seed)``, optional ``observe``."""
 
     #: registry name (set by :func:`register`)
@@ -42,8 +44,9 @@ class Agent:
         """Start an episode: a fresh generator from ``seed`` (None: OS entropy)."""
         self.rng = np.random.default_rng(seed)
 
+    @abc.abstractmethod
     def act(self, obs: dict, info: dict) -> np.ndarray:
-        raise NotImplementedError
+        """The next action for observation ``obs`` and the last step's ``info``."""
 
     def observe(self, reward: float, obs: dict, info: dict) -> None:
         """Feedback on the last action (default: ignored)."""

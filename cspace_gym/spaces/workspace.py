@@ -182,9 +182,9 @@ class KinematicRegion:
         lim = self.kin.limits_deg
         for j in (3, 5):
             if lim[j, 1] - lim[j, 0] < 360.0:
-                raise NotImplementedError(f"KinematicRegion: J{j + 1} range under 360 deg is not modelled")
+                raise ValueError(f"KinematicRegion: J{j + 1} range under 360 deg is not modelled for this robot")
         if abs(self.kin.b) > 0:
-            raise NotImplementedError("KinematicRegion: OPW parameter b != 0 is not modelled")
+            raise ValueError("KinematicRegion: OPW parameter b != 0 is not modelled for this robot")
         object.__setattr__(self, "offset", np.asarray(self.offset, float).reshape(3))
         R_tool, d_tool = _tool_geometry(self.R_ref, self.mount)
         B = invert(self.base)
