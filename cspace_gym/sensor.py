@@ -63,14 +63,19 @@ class ImagingDevice:
         return np.array(rows).reshape(-1, 3), np.array(rhs)
 
     def viewing_polytope(self, with_accuracy: bool = True):
-        """Frustum halfspaces, optionally clipped by the depth limits."""
+        """Frustum halfspaces, optionally clipped by the depth limits. Computed once per device
+        and flag (the device is immutable); treat the returned polytope as read-only."""
         from .polytope import Polytope
 
+        cache = self.__dict__.setdefault("_viewing_polytope", {})
+        if with_accuracy in cache:
+            return cache[with_accuracy]
         A, b = self.frustum.halfspaces
         if with_accuracy:
             A2, b2 = self.accuracy_halfspaces()
             A, b = np.vstack([A, A2]), np.concatenate([b, b2])
-        return Polytope(A, b, normalize=False)
+        cache[with_accuracy] = Polytope(A, b, normalize=False)
+        return cache[with_accuracy]
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,5 @@ def c7_space(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike, 
     devices = sensor.device_names if devices is None else list(devices)
     parts = [c9_space(sensor, features, rotations, device=d, frame=frame, accuracy=accuracy,
                       kinematic_error=kinematic_error) for d in devices]
-    joint = parts[0].intersect(*parts[1:], label="C7") if len(parts) > 1 else parts[0]
-    joint.meta["devices"] = devices
-    return CSpace(joint.convex, parts[0].rotations, joint.frame, "C7", meta={"devices": devices})
+    joint = parts[0].intersect(*parts[1:]) if len(parts) > 1 else parts[0]
+    return CSpace(joint.convex, joint.rotations, joint.frame, "C7", meta={"devices": devices})

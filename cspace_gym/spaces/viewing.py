@@ -86,7 +86,7 @@ def device_space(sensor: Sensor, device: str, points: ArrayLike, rotations: Arra
     geo = frame_geometry(sensor, device, frame)
     R_ref = np.asarray(rotations, float).reshape(-1, 3, 3)
     pts = np.atleast_2d(np.asarray(points, float))
-    poly = _viewing_polytope(geo.device, accuracy)
+    poly = geo.device.viewing_polytope(with_accuracy=accuracy)
     R_ref_d = geo.R_ref_P @ geo.R_P_d
     R_d = R_ref @ R_ref_d
     A, b = _rows(poly.A, poly.b, R_d, geo.c, pts)
@@ -102,13 +102,6 @@ def device_space(sensor: Sensor, device: str, points: ArrayLike, rotations: Arra
         ideal_position(sensor, device, pts.mean(axis=0), R_ref[0], frame))
     R_P = R_ref @ geo.R_ref_P
     return CSpace(conv, R_P, geo.frame, label, meta={"device": device, "points": len(pts)})
-
-
-def _viewing_polytope(device: ImagingDevice, accuracy: bool) -> Polytope:
-    cache = device.__dict__.setdefault("_viewing_polytope", {})  # the device is immutable
-    if accuracy not in cache:
-        cache[accuracy] = device.viewing_polytope(with_accuracy=accuracy)
-    return cache[accuracy]
 
 
 def ideal_position(sensor: Sensor, device: str, point: ArrayLike, rotation: ArrayLike,
