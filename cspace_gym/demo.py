@@ -55,16 +55,17 @@ def extreme_viewpoints(space, k: int = 8) -> np.ndarray:
 
 
 def verify_poses(scene, features, poses, kinematic_error) -> dict:
-    """Pointwise check + ray-cast line of sight for every device; per-pose pass flags."""
-    from .spaces.occlusion import line_of_sight_clear
-
-    chk = check_viewpoint(scene.sensor, features, poses, kinematic_error=kinematic_error)
+    """Pointwise check, its occlusion constraints by ray casting every line of sight (each
+    feature against the occluders that may hide it); per-pose pass flags."""
     bodies = occluders_per_feature(features, [scene.object_body, *scene.occluders])
-    clear = np.ones(len(poses), bool)
-    for f in features:
-        clear &= line_of_sight_clear(scene.sensor, [f], poses, bodies[f.name])
-    return {"check": chk.ok, "line_of_sight": clear, "ok": chk.ok & clear,
-            "violations": {k: int((~v).sum()) for k, v in chk.constraints.items()}}
+    chk = check_viewpoint(scene.sensor, features, poses, kinematic_error=kinematic_error, bodies=bodies)
+    cons = chk.constraints
+    clear = np.logical_and.reduce([v for k, v in cons.items() if k.startswith("occlusion")] +
+                                  [np.ones(len(poses), bool)])
+    geometric = np.logical_and.reduce([v for k, v in cons.items() if not k.startswith("occlusion")] +
+                                      [np.ones(len(poses), bool)])
+    return {"check": geometric, "line_of_sight": clear, "ok": chk.ok,
+            "violations": {k: int((~v).sum()) for k, v in cons.items() if not k.startswith("occlusion")}}
 
 
 def frustum_mesh(frustum, T):
