@@ -6,7 +6,7 @@ Protocol
     evaluation ``[VALIDATION_SEED_BASE, TEST_SEED_BASE)``, see :mod:`agents.train`), so every agent
     meets the same tasks; the agent is reset with the same seed. An episode is a budget of
     ``--budget`` evaluations (env steps; default 100; the env is made with
-    ``max_episode_steps=budget``) and ends at the first success. ``one_shot`` agents
+    ``horizon=budget``) and ends at the first success. ``one_shot`` agents
     (normal-offset, oracle-center: deterministic per task) take one step.
 
 Figures per agent (JSON ``agents[name]``)
@@ -69,15 +69,13 @@ def _clean(x):
 
 
 def make_eval_env(env_id: str, budget: int, **env_kwargs):
-    """``gymnasium.make(env_id)`` with the env's own ``max_episode_steps`` set to ``budget``
-    (``gymnasium.make``'s keyword of that name would only add a TimeLimit wrapper, under the
-    env's own 20-step truncation)."""
+    """``gymnasium.make(env_id)`` with the env's own ``horizon`` set to ``budget``."""
     import gymnasium as gym
 
     import envs  # noqa: F401  (registers the ids)
 
     spec = gym.spec(env_id)
-    spec = replace(spec, kwargs={**spec.kwargs, **env_kwargs, "max_episode_steps": int(budget)},
+    spec = replace(spec, kwargs={**spec.kwargs, **env_kwargs, "horizon": int(budget)},
                    max_episode_steps=None)
     return gym.make(spec)
 

@@ -16,8 +16,8 @@ Seeds (held-out evaluation, see :mod:`agents.evaluate`)
 
 Periodic evaluation
     Every ``--eval-every`` steps the deterministic policy plays ``--eval-episodes`` episodes of a
-    separate env (the env's own horizon, 20 steps); success rate (Wilson 95 % interval), one-step
-    success rate, mean return and length go to ``eval.csv`` (and the algorithm's logger).
+    separate env (``--horizon`` steps per episode, default 20); success rate (Wilson 95 % interval),
+    one-step success rate, mean return and length go to ``eval.csv`` (and the algorithm's logger).
 
 Output directory
     ``progress.csv`` (stable-baselines3's CSV logger; TensorBoard event files under ``tb/`` when
@@ -36,7 +36,7 @@ import json
 import os
 import platform
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -70,7 +70,7 @@ class TrainConfig:
     net_arch: tuple = (256, 256)
     device: str = "cpu"
     torch_threads: int = 1            # torch intra-op threads (see module doc)
-    extra: dict = field(default_factory=dict)
+    horizon: int = 20                 # env steps per episode (training and periodic evaluation)
 
     def validate(self) -> None:
         if self.algo not in ALGOS:
@@ -81,19 +81,21 @@ class TrainConfig:
             raise ValueError("--seed must be in [0, 1000) (training seeds stay below the held-out ranges)")
         if self.vec not in ("auto", "subproc", "dummy"):
             raise ValueError("--vec must be auto, subproc or dummy")
+        if self.horizon < 1:
+            raise ValueError(f"--horizon must be >= 1 (env steps per episode), got {self.horizon}")
         if self.eval_every < 1 or self.eval_episodes < 1 or self.checkpoint_every < 1:
             raise ValueError("--eval-every, --eval-episodes and --checkpoint-every must be >= 1")
 
 
 # ---------------------------------------------------------------------------- envs
-def _make_env(env_id: str):
+def _make_env(env_id: str, horizon: int):
     """Module-level factory (picklable for subprocess workers)."""
     import gymnasium as gym
     from stable_baselines3.common.monitor import Monitor
 
     import envs  # noqa: F401  (registers the ids in the worker)
 
-    return Monitor(gym.make(env_id))
+    return Monitor(gym.make(env_id, horizon=horizon))
 
 
 def make_vec(cfg: TrainConfig, resume_count: int):
@@ -101,7 +103,7 @@ def make_vec(cfg: TrainConfig, resume_count: int):
 
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    fns = [partial(_make_env, cfg.env) for _ in range(cfg.n_envs)]
+    fns = [partial(_make_env, cfg.env, cfg.horizon) for _ in range(cfg.n_envs)]
     use_sub = cfg.vec == "subproc" or (cfg.vec == "auto" and cfg.n_envs > 1)
     venv = SubprocVecEnv(fns, start_method="forkserver") if use_sub else DummyVecEnv(fns)
     base = train_seed(cfg.seed, resume_count)
@@ -265,13 +267,14 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
             raise ValueError(f"--resume: no checkpoint at {last}")
         with open(os.path.join(ck, "state.json")) as fh:
             prev = json.load(fh)
-        if prev.get("algo") != cfg.algo or prev.get("env") != cfg.env:
-            raise ValueError(f"--resume: checkpoint is {prev.get('algo')} on {prev.get('env')}")
+        if (prev.get("algo"), prev.get("env"), prev.get("horizon", 20)) != (cfg.algo, cfg.env, cfg.horizon):
+            raise ValueError(f"--resume: checkpoint is {prev.get('algo')} on {prev.get('env')} with horizon "
+                             f"{prev.get('horizon', 20)}, not {cfg.algo} on {cfg.env} with horizon {cfg.horizon}")
         state.update(prev)
         state["resume_count"] = int(prev.get("resume_count", 0)) + 1
-    state.update(algo=cfg.algo, env=cfg.env)
+    state.update(algo=cfg.algo, env=cfg.env, horizon=cfg.horizon)
     venv = make_vec(cfg, state["resume_count"])
-    eval_env = gym.make(cfg.env)
+    eval_env = gym.make(cfg.env, horizon=cfg.horizon)
     try:
         if resume:
             cls = sb3.PPO if cfg.algo == "ppo" else sb3.SAC
@@ -342,6 +345,8 @@ def add_train(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--buffer-size", type=int, default=d.buffer_size)
     p.add_argument("--learning-starts", type=int, default=d.learning_starts)
     p.add_argument("--torch-threads", type=int, default=d.torch_threads)
+    p.add_argument("--horizon", type=int, default=d.horizon,
+                   help="env steps per episode (1: learn to place the sensor in one shot)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_run)
     return p
@@ -354,7 +359,7 @@ def _run(args) -> int:
                       learning_rate=args.learning_rate, gamma=args.gamma, batch_size=args.batch_size,
                       n_steps=args.n_steps, n_epochs=args.n_epochs, ent_coef=args.ent_coef,
                       buffer_size=args.buffer_size, learning_starts=args.learning_starts,
-                      torch_threads=args.torch_threads)
+                      torch_threads=args.torch_threads, horizon=args.horizon)
     conf = train(cfg, resume=args.resume, progress=not args.no_progress)
     fe = conf["final_eval"]
     print(f"trained {cfg.algo} on {cfg.env}: {conf['timesteps']} steps in {conf['wall_s']:.1f} s; "

@@ -59,13 +59,13 @@ def run(steps: int, episodes: int) -> dict:
     out: dict = {"reference_per_s": reference_rate()}
     rng = np.random.default_rng(0)
     r0 = rss_mb()
-    env = gym.make("CSpaceGym/ViewpointSearch-v0", features=["f1"], max_episode_steps=10 ** 9)
+    env = gym.make("CSpaceGym/ViewpointSearch-v0", features=["f1"], horizon=10 ** 9)
     env.reset(seed=0)
     out["rss_one_env_mb"] = rss_mb()
     out["rss_env_increment_mb"] = rss_mb() - r0
     rej, acc = actions_by_kind(env, steps, rng)
     out["rejected_steps_per_s"], _ = step_rate(env, rej)
-    # in-C-space actions do not terminate here (max_episode_steps huge, success ends only the
+    # in-C-space actions do not terminate here (horizon huge, success ends only the
     # episode flag): reset between them to keep the task
     t = time.perf_counter()
     rendered = 0

@@ -9,7 +9,7 @@ learning curve (the periodic held-out evaluation of ``agents.train``) and the wa
     python bench/bench_learning.py --algos ppo --steps 20000 --eval-every 2000    # short version
 
 Success of a learned policy is reported within its training horizon (20 steps, the env's
-``max_episode_steps``) and in one step; the search agents within 100 evaluations.
+``horizon``) and in one step; the search agents within 100 evaluations.
 """
 from __future__ import annotations
 
@@ -36,6 +36,7 @@ def main(argv=None) -> int:
     ap.add_argument("--eval-every", type=int, default=10_000)
     ap.add_argument("--eval-episodes", type=int, default=50)
     ap.add_argument("--n-envs", type=int, default=2)
+    ap.add_argument("--horizon", type=int, default=20, help="training episode length (1: one-shot placement)")
     ap.add_argument("--vec", default="dummy")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--budget", type=int, default=100)
@@ -49,7 +50,7 @@ def main(argv=None) -> int:
     for algo in [a.strip() for a in args.algos.split(",") if a.strip()]:
         out = os.path.join(args.out, algo)
         cfg = TrainConfig(algo, args.env, args.steps, out, seed=args.seed, n_envs=args.n_envs, vec=args.vec,
-                          eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+                          eval_every=args.eval_every, eval_episodes=args.eval_episodes, horizon=args.horizon,
                           checkpoint_every=args.eval_every)
         t = time.perf_counter()
         conf = train(cfg, resume=args.resume, progress=not args.no_progress)
@@ -57,7 +58,7 @@ def main(argv=None) -> int:
         with open(os.path.join(out, "eval.csv")) as fh:
             curve = list(csv.DictReader(fh))
         print(f"\n{algo}: {conf['timesteps']} steps, training wall time {conf['wall_s']:.0f} s (this call {wall:.0f} s)")
-        print("learning curve (held-out validation seeds, deterministic policy, 20-step episodes):")
+        print(f"learning curve (held-out validation seeds, deterministic policy, {args.horizon}-step episodes):")
         print("  steps     success  [95% CI]          one-step  return")
         for r in curve:
             print(f"  {int(r['timesteps']):>7}   {float(r['success_rate']):.3f}   [{float(r['success_ci95_lo']):.3f}, "

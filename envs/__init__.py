@@ -8,7 +8,8 @@ imports the module named before the colon; it has no plugin entry points).
 Ids (:data:`ENV_IDS`): ``ViewpointSearch-v0`` (academic scene, one feature per episode),
 ``ViewpointSearchRandom-v0`` (randomised tasks), ``ViewpointSearchMulti-v0`` (academic scene,
 all features at once), each with a ``...Dense-v0`` twin (``reward_mode="dense"``).
-Episodes are truncated by the env itself after ``max_episode_steps`` (20).
+Episodes are truncated by the env itself after ``horizon`` (20) steps
+(``gymnasium.make(id, horizon=N)``).
 """
 from gymnasium.envs.registration import register, registry
 

@@ -60,23 +60,26 @@ class ViewpointSearchEnv(gym.Env):
     zero joints, the current action is 0 (the textbook viewpoint, for delta mode).
 
     ## Episode End
-    Terminated on success; truncated after ``max_episode_steps`` (20) steps.
+    Terminated on success; truncated after ``horizon`` (20) steps. (The env truncates itself:
+    ``gymnasium.make(..., max_episode_steps=N)`` only adds a TimeLimit wrapper on top, so pass
+    ``horizon=N`` to change it.)
 
     ## Arguments
     ``task`` ("fixed" | "randomised"), ``multi`` (all features of the task at once), ``scene``
     (built-in name or YAML path; default academic / comet for randomised), ``features``
     (pinned target names), ``reward_mode`` ("sparse" | "dense"), ``action_mode`` ("absolute" |
-    "delta"), ``max_episode_steps``, ``obs_depth``, ``render_mode`` ("rgb_array" |
+    "delta"), ``horizon`` (steps per episode, default 20), ``obs_depth``, ``render_mode`` ("rgb_array" |
     "depth_array"). ``reset(options=...)``: ``scene``, ``features``, ``allow_unsolvable``.
 
     ## Version History
-    * v0: initial version.
+    * v0: initial version (the episode length argument, first called ``max_episode_steps``,
+      is ``horizon``: gymnasium.make consumes a keyword of the other name).
     """
 
     metadata = {"render_modes": ["rgb_array", "depth_array"], "render_fps": 4}
 
     def __init__(self, task: str = "fixed", multi: bool = False, scene: str | None = None, features=None,
-                 reward_mode: str = "sparse", action_mode: str = "absolute", max_episode_steps: int = 20,
+                 reward_mode: str = "sparse", action_mode: str = "absolute", horizon: int = 20,
                  obs_depth: bool = False, render_mode: str | None = None):
         if task not in ("fixed", "randomised"):
             raise ValueError(f"task must be 'fixed' or 'randomised', got {task!r}")
@@ -84,14 +87,16 @@ class ViewpointSearchEnv(gym.Env):
             raise ValueError(f"reward_mode must be 'sparse' or 'dense', got {reward_mode!r}")
         if action_mode not in ("absolute", "delta"):
             raise ValueError(f"action_mode must be 'absolute' or 'delta', got {action_mode!r}")
+        if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
+            raise ValueError(f"horizon must be an integer >= 1 (steps per episode), got {horizon!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self._kwargs = dict(task=task, multi=multi, scene=scene, features=features, reward_mode=reward_mode,
-                            action_mode=action_mode, max_episode_steps=max_episode_steps, obs_depth=obs_depth,
+                            action_mode=action_mode, horizon=horizon, obs_depth=obs_depth,
                             render_mode=render_mode)
         self.task_kind, self.multi, self.features = task, bool(multi), features
         self.reward_mode, self.action_mode = reward_mode, action_mode
-        self.max_episode_steps, self.obs_depth, self.render_mode = int(max_episode_steps), bool(obs_depth), render_mode
+        self.horizon, self.obs_depth, self.render_mode = int(horizon), bool(obs_depth), render_mode
         self.cell = None
         self._closed = False
         self._stats_cache: dict = {}
@@ -245,7 +250,7 @@ class ViewpointSearchEnv(gym.Env):
         if self.reward_mode == "dense" and not success:
             reward += self.shaping(margins, ik_ok, placed is not False)
         terminated = success
-        truncated = (not terminated) and self._steps >= self.max_episode_steps
+        truncated = (not terminated) and self._steps >= self.horizon
         info = self._info_base()
         info.update(in_cspace=bool(in_cspace), render_ok=render_ok, ik_ok=bool(ik_ok), collision_free=placed,
                     success=success,

@@ -232,7 +232,7 @@ def test_evaluate_rejects_bad_input(tmp_path):
 
 def test_eval_env_budget_overrides_horizon():
     env = make_eval_env(FIXED, 50)
-    assert env.unwrapped.max_episode_steps == 50
+    assert env.unwrapped.horizon == 50
     env.close()
 
 
@@ -258,6 +258,9 @@ def test_tiny_ppo_trains_saves_resumes_and_evaluates(tmp_path):
     # resume to 2048 steps from the last checkpoint
     cfg2 = TrainConfig("ppo", FIXED, 2048, str(out), seed=1, n_envs=2, vec="dummy", eval_every=512,
                        eval_episodes=4, checkpoint_every=512, n_steps=128)
+    with pytest.raises(ValueError, match="horizon"):        # a checkpoint of another task setting
+        train(TrainConfig("ppo", FIXED, 2048, str(out), seed=1, n_envs=2, vec="dummy", horizon=1), resume=True,
+              progress=False)
     conf2 = train(cfg2, resume=True, progress=False)
     assert conf2["timesteps"] >= 2048 and conf2["resume_count"] == 1
     # reload and evaluate end to end
@@ -280,3 +283,5 @@ def test_train_rejects_bad_config(tmp_path):
         train(TrainConfig("dqn", FIXED, 10, str(tmp_path)), progress=False)
     with pytest.raises(ValueError, match="resume"):
         train(TrainConfig("ppo", FIXED, 10, str(tmp_path / "none")), resume=True, progress=False)
+    with pytest.raises(ValueError, match="horizon"):
+        train(TrainConfig("ppo", FIXED, 10, str(tmp_path), horizon=0), progress=False)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from envs import ENV_IDS
-from envs.viewpoint_env import SHAPING, STEP_COST
+from envs.viewpoint_env import SHAPING, STEP_COST, ViewpointSearchEnv
 
 SPARSE = [i for i in ENV_IDS if "Dense" not in i]
 
@@ -173,6 +173,18 @@ def test_non_finite_raises(bad):
     e.close()
 
 
+def test_horizon_truncates_and_is_validated():
+    e = gym.make(ENV_IDS[0], horizon=1)
+    e.reset(seed=0)
+    *_, te, tr, info = e.step(np.full(6, 0.9, np.float32))      # far from the textbook pose
+    assert (te or tr) and (tr == (not info["success"]))
+    assert e.unwrapped.horizon == 1
+    e.close()
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(ValueError, match="horizon"):
+            ViewpointSearchEnv(horizon=bad)
+
+
 def test_clipping():
     e1, e2 = gym.make(ENV_IDS[0]), gym.make(ENV_IDS[0])
     e1.reset(seed=5)
@@ -204,7 +216,7 @@ def test_dense_reward_dominance():
     assert all(-STEP_COST - SHAPING - 1e-12 <= x <= -STEP_COST for x in rewards)
     assert min(rewards) < -STEP_COST                 # the shaping is active
     assert all(x == 1.0 for x in wins)
-    T = e.unwrapped.max_episode_steps
+    T = e.unwrapped.horizon
     assert 1.0 + (T - 1) * (-STEP_COST - SHAPING) > T * -STEP_COST
     e.close()
 
