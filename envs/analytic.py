@@ -64,7 +64,7 @@ class AnalyticCheck:
             T = P @ T_rd
             R, o = T[:, :3, :3], T[:, :3, 3]
             origins.append(o)
-            y = np.einsum("nji,nkj->nki", R, self.points[None] - o[:, None])
+            y = np.matmul(self.points[None] - o[:, None], R)          # device-frame points (n, k, 3)
             slack = b - y @ A.T
             m[f"frustum[{name}]"] = slack.min(axis=(1, 2))
             slack2 = b2 - y @ A2.T if len(A2) else None

@@ -235,8 +235,11 @@ class Cell:
                     out.append(((part, None), (other, None), d))
                     if first_only:
                         return out
+            near: dict = {}
+            for (_, lb), d in sim.link_distances(part, ROBOT, 0.0).items():
+                near[lb] = min(near.get(lb, np.inf), d)
             for link in check_links:
-                d = sim.closest_points_distance(part, ROBOT, 0.0, link_b=link)
+                d = near.get(link, np.inf)
                 if d < 0.0:
                     out.append(((part, None), (ROBOT, link), d))
                     if first_only:

@@ -13,6 +13,8 @@ frame in the world, OpenCV-like: +z is the viewing direction, +x points along th
 
 from __future__ import annotations
 
+import math
+
 from typing import NamedTuple
 
 import numpy as np
@@ -86,10 +88,39 @@ def projection_from_intrinsics(fx, fy, cx, cy, width, height, near_mm, far_mm) -
                                    -cy / fy * n, (height - cy) / fy * n, near_mm, far_mm)
 
 
+def matrix_to_quat_xyzw(R) -> list:
+    """Unit quaternion (x, y, z, w) of a rotation matrix, Shepperd's method (largest pivot).
+
+    Same result as ``scipy.spatial.transform.Rotation.from_matrix(R).as_quat()`` up to sign
+    (tested) for proper rotations, at a tenth of its per-call cost: this runs for every sensor part
+    at every robot placement (``envs.cell.Cell.place``), where scipy's per-call overhead was the
+    largest single cost of a reset."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, float).tolist()
+    tr = m00 + m11 + m22
+    if tr >= max(m00, m11, m22):
+        w = 0.5 * math.sqrt(max(1.0 + tr, 0.0))
+        f = 0.25 / w
+        q = [(m21 - m12) * f, (m02 - m20) * f, (m10 - m01) * f, w]
+    elif m00 >= m11 and m00 >= m22:
+        x = 0.5 * math.sqrt(max(1.0 + m00 - m11 - m22, 0.0))
+        f = 0.25 / x
+        q = [x, (m01 + m10) * f, (m02 + m20) * f, (m21 - m12) * f]
+    elif m11 >= m22:
+        y = 0.5 * math.sqrt(max(1.0 - m00 + m11 - m22, 0.0))
+        f = 0.25 / y
+        q = [(m01 + m10) * f, y, (m12 + m21) * f, (m02 - m20) * f]
+    else:
+        z = 0.5 * math.sqrt(max(1.0 - m00 - m11 + m22, 0.0))
+        f = 0.25 / z
+        q = [(m02 + m20) * f, (m12 + m21) * f, z, (m10 - m01) * f]
+    n = math.sqrt(sum(c * c for c in q))
+    return [c / n for c in q]
+
+
 def pose_to_pos_quat(T_mm):
     """4x4 pose in mm -> (position in m, quaternion xyzw) for pybullet."""
     T = np.asarray(T_mm, dtype=float)
-    return (T[:3, 3] * MM).tolist(), Rotation.from_matrix(T[:3, :3]).as_quat().tolist()
+    return (T[:3, 3] * MM).tolist(), matrix_to_quat_xyzw(T[:3, :3])
 
 
 def pos_quat_to_pose(pos_m, quat_xyzw) -> np.ndarray:
@@ -289,6 +320,22 @@ class Simulator:
                                        max_distance_mm * MM, **kw)
         return min((pt[8] for pt in pts), default=np.inf) / MM
 
+    def link_distances(self, body_a: str, body_b: str, max_distance_mm: float) -> dict:
+        """Smallest signed distance (mm) per link pair of two different bodies, from one
+        getClosestPoints call over all their links: ``{(link_a, link_b): mm}`` for the pairs
+        closer than ``max_distance_mm`` (link names; the base link by its name)."""
+        if body_a == body_b:
+            raise ValueError("link_distances: use closest_points_distance with link indices for one body")
+        names_a = {i: n for n, i in self._links[body_a].items()}
+        names_b = {i: n for n, i in self._links[body_b].items()}
+        out: dict = {}
+        for pt in self._p.getClosestPoints(self._bodies[body_a], self._bodies[body_b], max_distance_mm * MM):
+            key = (names_a[pt[3]], names_b[pt[4]])
+            d = pt[8] / MM
+            if d < out.get(key, np.inf):
+                out[key] = d
+        return out
+
     def colliding_pairs(self, robot_name: str, others=(), margin_mm: float = 0.0,
                         self_collision_exclude_pairs=fanuc.SELF_COLLISION_EXCLUDE,
                         self_collision: bool = True, self_margin_mm: float = 0.0,
@@ -315,8 +362,11 @@ class Simulator:
                         if first_only:
                             return out
         for other in others:
-            for link in links:
-                d = self.closest_points_distance(robot_name, other, margin_mm, link_a=link)
+            near = {}
+            for (la, _), d in self.link_distances(robot_name, other, margin_mm).items():
+                near[la] = min(near.get(la, np.inf), d)
+            for link in links:               # in link order, as the per-link queries were
+                d = near.get(link, np.inf)
                 if d < margin_mm:
                     out.append(((robot_name, link), (other, None), d))
                     if first_only:

@@ -123,9 +123,10 @@ def _feature(rng, name, obj_pose) -> Feature:
     return local.transformed(obj_pose)
 
 
-def _box_body(name, ext, centre, yaw):
+def _box_body(body, centre, yaw):
+    """An occluder box (validated once at the origin by ``make_body``) moved to ``centre``."""
     T = make_transform(rot_z(yaw), centre)
-    return make_body(name, box_mesh(ext)).transformed(T), T
+    return body.transformed(T), T
 
 
 def _patch(f: Feature):
@@ -158,6 +159,7 @@ def randomised_task(base, rng: np.random.Generator, multi: bool = False) -> Task
     for k in range(int(rng.integers(1, 4))):
         ext = rng.choice(OCCLUDER_SIDES, size=3).astype(float)
         yaw = float(rng.uniform(-90.0, 90.0))
+        box = make_body(f"o{k + 1}", box_mesh(ext))
         for _ in range(20):
             if block and k == 0:
                 g, o = pts[rng.integers(len(pts))], origins[rng.integers(len(origins))]
@@ -165,7 +167,7 @@ def randomised_task(base, rng: np.random.Generator, multi: bool = False) -> Task
             else:
                 lateral = rng.uniform(-300.0, 300.0, size=2)
                 c = centre + obj[:3, 0] * lateral[0] + obj[:3, 1] * lateral[1] + up * rng.uniform(100.0, 500.0)
-            body, T = _box_body(f"o{k + 1}", ext, c, yaw)
+            body, T = _box_body(box, c, yaw)
             if (block and k == 0) or not free_ok:
                 break
             if AnalyticCheck(replace(scene, occluders=(body,)), feats).ok(T0[None])[0]:

@@ -10,8 +10,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from envs import fanuc  # noqa: E402
-from envs.sim import (Simulator, projection_from_fov, projection_from_intrinsics,  # noqa: E402
-                      projection_from_roi, roi_aspect, view_matrix)
+from envs.sim import (Simulator, matrix_to_quat_xyzw, pose_to_pos_quat, pos_quat_to_pose,  # noqa: E402
+                      projection_from_fov, projection_from_intrinsics, projection_from_roi, roi_aspect,
+                      view_matrix)
 
 URDF = ROOT / "envs" / "assets" / "fanuc_m20ia.urdf"
 
@@ -21,6 +22,25 @@ def pose(R=np.eye(3), t=(0.0, 0.0, 0.0)):
     T[:3, :3] = R
     T[:3, 3] = t
     return T
+
+
+def test_matrix_to_quat_matches_scipy_including_half_turns():
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(0)
+    R = list(Rotation.random(2000, random_state=1).as_matrix())
+    for axis in np.eye(3):                                   # every Shepperd branch: half turns, identity
+        R.append(Rotation.from_rotvec(np.pi * axis).as_matrix())
+        R.append(Rotation.from_rotvec((np.pi - 1e-9) * axis).as_matrix())
+    R.append(Rotation.from_rotvec(np.pi * np.array([1.0, 1.0, 0.0]) / np.sqrt(2)).as_matrix())
+    R.append(np.eye(3))
+    for M in R:
+        q = np.array(matrix_to_quat_xyzw(M))
+        ref = Rotation.from_matrix(M).as_quat()
+        assert abs(np.linalg.norm(q) - 1) < 1e-12
+        assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-9
+    T = pose(Rotation.random(random_state=2).as_matrix(), rng.uniform(-900, 900, 3))
+    assert np.allclose(pos_quat_to_pose(*pose_to_pos_quat(T)), T, atol=1e-9)
 
 
 # camera 3 m behind the robot looking along world +x: cam z = +x, cam x = -y, cam y = -z
@@ -184,6 +204,29 @@ def test_self_collision_detected_and_exclusions():
         assert {frozenset((a[1], b[1])) for a, b, _ in raw} <= {
             frozenset(p) for p in fanuc.SELF_COLLISION_EXCLUDE}
         assert not sim.in_collision("robot", self_collision=False)
+
+
+def test_link_distances_equal_per_link_queries():
+    """One getClosestPoints call over all links gives the per-link minima of link-by-link calls."""
+    rng = np.random.default_rng(3)
+    with Simulator() as sim:
+        sim.load_urdf("robot", URDF)
+        sim.create_box("obstacle", [150, 150, 150], pose(t=(900.0, 0.0, 1200.0)))
+        hits = 0
+        for _ in range(150):
+            q = rng.uniform(-1, 1, 6) * np.array([170, 90, 150, 190, 130, 360]) * 0.6
+            sim.set_joint_angles("robot", q)
+            got = {la: d for (la, _), d in sim.link_distances("robot", "obstacle", 30.0).items()}
+            for link in sim._collision_links["robot"]:
+                ref = sim.closest_points_distance("robot", "obstacle", 30.0, link_a=link)
+                if np.isfinite(ref):
+                    hits += 1
+                    assert abs(got[link] - ref) < 1e-6, (q, link)
+                else:
+                    assert link not in got
+        assert hits > 20                       # the box was near the arm in many configurations
+        with pytest.raises(ValueError):
+            sim.link_distances("robot", "robot", 0.0)
 
 
 CUBE_V = np.array([[0, 0, 0], [100, 0, 0], [100, 100, 0], [0, 100, 0],
