@@ -60,9 +60,12 @@ MIN_PATCH = 2.0
 
 @dataclass
 class Task:
-    """One episode's task. ``scene``: the task's scene (its features and occluders are the
-    task's); ``targets``: the features to acquire; ``action_map``: the action region;
-    ``boxes``: cell bodies a randomised task adds, ``(name, half_extents_mm, pose_mm, feature)``."""
+    """One episode's task (public as ``env.unwrapped.task``). ``scene``: the task's scene (its
+    features and occluders are the task's); ``targets``: the features to acquire;
+    ``action_map``: the action region; ``check``: the analytic joint C-space check of poses;
+    ``stats``: :func:`task_statistics`; ``boxes``: cell bodies a randomised task adds,
+    ``(name, half_extents_mm, pose_mm, feature)``; ``key``: identifies a fixed task (its check
+    and statistics are cached by the env); ``mc_seed``: seeds the statistics."""
 
     kind: str
     scene: object

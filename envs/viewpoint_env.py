@@ -71,6 +71,15 @@ class ViewpointSearchEnv(gym.Env):
     "delta"), ``horizon`` (steps per episode, default 20), ``obs_depth``, ``render_mode`` ("rgb_array" |
     "depth_array"). ``reset(options=...)``: ``scene``, ``features``, ``allow_unsolvable``.
 
+    ## Ground Truth (public, beyond the Gymnasium API; used by :mod:`agents` and evaluation)
+    ``env.unwrapped.task`` (:class:`envs.tasks.Task`, replaced at every reset): ``targets`` (the
+    features to acquire), ``scene`` (the task's scene), ``action_map`` (action <-> pose,
+    :class:`envs.action.ActionMap`), ``check`` (:class:`envs.analytic.AnalyticCheck`: exact joint
+    C-space membership ``ok(poses)`` and per-constraint ``margins(poses)`` in mm), ``textbook_pose``
+    and ``stats`` (the Monte-Carlo figures also in ``info``). ``env.unwrapped.reachable(T)``:
+    collision-free analytic IK of a reference-device pose. ``env.unwrapped.sample_valid_action(rng)``:
+    a uniform sample of the joint C-space that is reachable (the oracle), or None.
+
     ## Version History
     * v0: initial version (the episode length argument, first called ``max_episode_steps``,
       is ``horizon``: gymnasium.make consumes a keyword of the other name).

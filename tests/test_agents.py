@@ -55,6 +55,14 @@ def test_env_accessors_needed_by_agents(fixed_env):
     assert np.allclose(task.action_map.action(T), 0.0, atol=1e-5)
     assert isinstance(env_reachable(fixed_env, T), bool)
     assert callable(fixed_env.unwrapped.sample_valid_action)
+    # the documented ground truth: check.ok / margins agree with the info figures and each other
+    ok = task.check.ok(task.textbook_pose[None])[0]
+    assert ok == task.stats["textbook_ok"]
+    m = task.check.margins(task.textbook_pose[None])
+    assert any(k.startswith("frustum[") for k in m)
+    assert ok == all((v[0] > 0 if k.startswith("occlusion") else v[0] >= 0) for k, v in m.items())
+    a = fixed_env.unwrapped.sample_valid_action(np.random.default_rng(0))
+    assert task.check.ok(task.action_map.pose(a)[None])[0]
 
 
 def test_random_agent_uses_its_generator(fixed_env):
