@@ -10,16 +10,31 @@ from __future__ import annotations
 
 import argparse
 
-
 import numpy as np
 
-from cspace_gym import Feature, comet_pro_ae, euler_grid, world_rotations
-from cspace_gym.spaces import c1_space, c2_space, c3_space
+from cspace_gym import Feature, OrientationRange, comet_pro_ae, euler_grid, world_rotations
+from cspace_gym.spaces import c1_space, c2_certified, c2_space, c3_space
+from cspace_gym.spaces.viewing import device_space, frame_geometry
 from timing import median_time, reference_workload  # noqa: E402
 
 
-
-
+def certified_shares(s, f1) -> list[tuple]:
+    """Volume of the certified C2 of the box +-10/+-5/+-5 deg as a share of the exact C3 (null
+    orientation), for the per-face tightening and the uniform theta * r_max of the first version,
+    next to the uncertified grid's."""
+    box = OrientationRange(np.array([-10.0, -5.0, -5.0]), np.array([10.0, 5.0, 5.0]))
+    c3 = c2_space(s, f1.surface_points, world_rotations(f1.rotation, np.zeros((1, 3)))).volume
+    geo = frame_geometry(s, s.reference, None)
+    r_max = float(np.linalg.norm(geo.device.frustum.vertices + geo.c, axis=1).max())
+    out = []
+    for step in (2.5, 1.25):
+        R = world_rotations(f1.rotation, box.grid(step))
+        theta = box.cell_deviation(step)
+        grid = c2_space(s, f1.surface_points, R).volume
+        per_face = c2_certified(s, f1.surface_points, f1.rotation, box, step=step).volume
+        uniform = device_space(s, s.reference, f1.surface_points, R, tighten=theta * r_max).volume
+        out.append((step, len(R), grid / c3, per_face / c3, uniform / c3))
+    return out
 
 
 def main(argv=None) -> dict:
@@ -64,7 +79,12 @@ def main(argv=None) -> dict:
         print(f"{name:45s} {t * 1e3:10.3f} {t / ref:12.4f}")
     for n, r in ratios.items():
         print(f"C2 {n} orientations: manifold3d / halfspace = {r:.1f}")
-    return {"reference_s": ref, "rows": rows, "ratios": ratios}
+    shares = certified_shares(s, f1)
+    print("certified range +-10/+-5/+-5 deg, 50 mm feature: volume as a share of the exact C3")
+    for step, n, grid, per_face, uniform in shares:
+        print(f"  step {step} deg ({n} nodes): grid only {grid:.1%}, certified per face {per_face:.1%}, "
+              f"certified uniform theta*r_max {uniform:.1%}")
+    return {"reference_s": ref, "rows": rows, "ratios": ratios, "certified": shares}
 
 
 if __name__ == "__main__":

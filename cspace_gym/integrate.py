@@ -138,11 +138,12 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
     def run(pframe: str | None, record: bool) -> tuple[CSpace | None, list[Step], str | None, float]:
         steps: list[Step] = []
         total = 0.0
-        tight = {d: certification_tightening(sensor, d, pframe, theta, err) if theta else 0.0 for d in devs}
+        tight = {(d, acc): certification_tightening(sensor, d, pframe, theta, err, acc) if theta else 0.0
+                 for d in devs for acc in (False, True)}
 
         def dev(d, pts, rots, accuracy=False, kin=None, label="C"):
             return device_space(sensor, d, pts, rots, frame=pframe, accuracy=accuracy, kinematic_error=kin,
-                                tighten=tight[d], label=label)
+                                tighten=tight[(d, bool(accuracy))], label=label)
 
         ref_dev = sensor.device(ref)
         plan: list[tuple[str, str, Callable[[CSpace | None], CSpace | None]]] = [

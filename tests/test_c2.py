@@ -78,3 +78,49 @@ def test_grid_only_space_fails_between_its_orientations(s1, f1, rng):
     assert _all_valid(s1, f1, plain.vertices, R) < 0.0
     certified = c2_certified(s1, f1.surface_points, f1.rotation, rng_box, step=5.0)
     assert certified.volume < plain.volume
+
+
+def test_per_face_tightening_bounds_every_small_rotation(s1, rng):
+    """Soundness of the per-face bound itself: for rotations D by at most theta about random
+    axes and points u = y + c, y in the frustum, a_i . (D^T u - u) <= t_i on every face i."""
+    from scipy.spatial.transform import Rotation
+
+    from cspace_gym.spaces.orientation_space import certification_tightening
+    from cspace_gym.spaces.viewing import frame_geometry
+
+    for frame in (None, "tcp"):
+        geo = frame_geometry(s1, "s1", frame)
+        theta = np.radians(3.75)
+        t = certification_tightening(s1, "s1", frame, theta)
+        A = geo.device.viewing_polytope().A
+        V = geo.device.frustum.vertices
+        w = rng.dirichlet(np.ones(len(V)), size=4000)
+        U = np.vstack([V, w @ V]) + geo.c                       # vertices and interior points
+        axes = rng.normal(size=(4000, 3))
+        phi = theta * np.sqrt(rng.uniform(size=4000))
+        phi[:50] = theta                                        # the extreme angle
+        D = Rotation.from_rotvec(axes / np.linalg.norm(axes, axis=1)[:, None] * phi[:, None]).as_matrix()
+        idx = rng.integers(len(U), size=4000)
+        disp = np.einsum("nji,nj->ni", D, U[idx]) - U[idx]      # D^T u - u
+        assert np.all(disp @ A.T <= t[None, :] + 1e-9)
+        # never looser than the uniform theta * max |u|; for the lens frame much tighter on the
+        # near and far planes (for the TCP, 602 mm behind the lens, every |a x u| is large)
+        uniform = theta * np.linalg.norm(V + geo.c, axis=1).max()
+        assert t.max() <= uniform + 1e-9
+        if frame is None:
+            assert t.min() < 0.6 * uniform
+
+
+def test_per_face_certification_keeps_more_than_uniform(s1, f1):
+    """The per-face tightening is sound (test above) and keeps more volume than lowering every
+    face by the uniform theta * r_max of the first version (measured: 7.0 % -> 8.8 % of C3)."""
+    from cspace_gym.spaces.viewing import device_space, frame_geometry
+
+    box = OrientationRange(np.array([-10.0, -5.0, -5.0]), np.array([10.0, 5.0, 5.0]))
+    new = c2_certified(s1, f1.surface_points, f1.rotation, box, step=2.5)
+    theta = box.cell_deviation(2.5)
+    geo = frame_geometry(s1, "s1", None)
+    r = float(np.linalg.norm(geo.device.frustum.vertices + geo.c, axis=1).max())
+    old = device_space(s1, "s1", f1.surface_points, world_rotations(f1.rotation, box.grid(2.5)), tighten=theta * r)
+    assert new.volume > 1.15 * old.volume
+    assert new.meta["tighten_per_face_mm"].shape == (len(s1.device("s1").viewing_polytope().b),)

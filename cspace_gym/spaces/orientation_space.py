@@ -9,10 +9,20 @@ two engines, kept behind a small dictionary that tests loop over:
 ``c2_certified`` goes beyond the paper, which warns that C2 does not hold between its sampled
 orientations: it returns a space valid for *every* orientation of a continuous box of Euler
 angles. Any orientation of the box is within angle theta (the sum of the per-axis half grid
-spacings) of a grid node; a rotation by theta moves a point at distance r from the
-positioning frame's origin by at most 2 r sin(theta/2) <= r theta. Tightening every halfspace
-of every grid node by ``theta * r_max`` (r_max: the farthest frustum vertex from the
-positioning frame origin) therefore certifies the whole box.
+spacings) of a grid node. For the node's device rotation R_d and an orientation of its cell,
+the device rotation is R_d D with D a rotation by phi <= theta about some axis n; a point at
+u = R_d^T (g - p) (relative to the positioning frame origin, node device axes) is seen at
+D^T u, and for a frustum face a (row of ``A y <= b``, y = u - c)
+
+    a . (D^T u - u) = sin(phi) a . (n x u) + (1 - cos phi) a . (n x (n x u))
+                    <= sin(theta) |a x u| + (1 - cos theta) |a| |u|.
+
+The right side is convex in u, so over the frustum it peaks at a vertex v (u = v + c):
+lowering face i of every grid node by ``t_i = max_v sin(theta) |a_i x (v + c)| + (1 - cos
+theta) |a_i| |v + c|`` certifies the whole box (or by ``2 sin(theta/2) |a_i| max_v |v + c|``,
+the bound of the whole displacement, where that is smaller). The first version lowered every face by
+``theta * max |v + c|`` (a point's whole displacement); the per-face bound only counts the
+displacement across the face, e.g. the lateral distance for the near and far planes.
 """
 from __future__ import annotations
 
@@ -26,7 +36,7 @@ from ..mesh import from_manifold, polytope_manifold
 from ..orientation import OrientationRange, world_rotations
 from ..polytope import Polytope
 from ..sensor import Sensor
-from ..types import ArrayLike
+from ..types import ArrayLike, FloatArray
 from .viewing import device_space, frame_geometry
 
 
@@ -73,16 +83,27 @@ def c2_space(sensor: Sensor, points: ArrayLike, rotations: ArrayLike, *, device:
 
 
 def certification_tightening(sensor: Sensor, device: str, frame: str | None, theta: float,
-                             kinematic_error: ArrayLike | None = None) -> float:
-    """Margin (mm) by which every halfspace of ``device`` is lowered so that a space built on
-    a grid whose cells deviate by at most ``theta`` radians holds for the whole range."""
+                             kinematic_error: ArrayLike | None = None, accuracy: bool = False) -> FloatArray:
+    """Margin (mm) per face of ``device``'s viewing polytope (its rows, in order; with the
+    depth limits when ``accuracy``) by which the face is lowered so that a space built on a
+    grid whose cells deviate by at most ``theta`` radians holds for the whole range (module
+    docstring)."""
     geo = frame_geometry(sensor, device, frame)
-    # farthest frustum vertex from the positioning frame origin (at -c in the device frame)
-    r_max = float(np.linalg.norm(geo.device.frustum.vertices + geo.c, axis=1).max())
-    tighten = theta * r_max
+    A = geo.device.viewing_polytope(with_accuracy=accuracy).A
+    if not 0.0 <= theta <= np.pi / 2:
+        raise ValueError(f"certification_tightening: theta must be in [0, pi/2] rad, got {theta}")
+    U = geo.device.frustum.vertices + geo.c        # vertices relative to the positioning frame origin
+    cross = np.linalg.norm(np.cross(A[:, None, :], U[None, :, :]), axis=-1)                   # (f, v)
+    radial = np.linalg.norm(A, axis=1)[:, None] * np.linalg.norm(U, axis=1)[None, :]
+    # two sound bounds of the same supremum; keep the smaller per face. The per-face one (above)
+    # is tighter for faces the vertices lie across; the whole displacement |D^T u - u| <=
+    # 2 sin(theta/2) |u| is tighter (by O(theta^2)) where |a x u| ~ |a| |u|.
+    tighten = np.minimum((np.sin(theta) * cross + (1.0 - np.cos(theta)) * radial).max(axis=1),
+                         2.0 * np.sin(theta / 2) * radial.max(axis=1))
     if kinematic_error is not None:
-        # the error box turns with the sensor: its support grows by at most theta * |e|
-        tighten += theta * float(np.linalg.norm(kinematic_error))
+        # the error box turns with the sensor: its support |a R e|_1-weighted grows by at most
+        # theta |a| |e| (each corner of the box moves by at most theta |e|)
+        tighten = tighten + theta * np.linalg.norm(A, axis=1) * float(np.linalg.norm(kinematic_error))
     return tighten
 
 
@@ -95,9 +116,10 @@ def c2_certified(sensor: Sensor, points: ArrayLike, R_frame: ArrayLike, orientat
     eulers = orientations.grid(step)
     R = world_rotations(R_frame, eulers)
     theta = orientations.cell_deviation(step)
-    tighten = certification_tightening(sensor, device, frame, theta, kinematic_error)
+    tighten = certification_tightening(sensor, device, frame, theta, kinematic_error, accuracy)
     space = device_space(sensor, device, points, R, frame=frame, accuracy=accuracy,
                          kinematic_error=kinematic_error, tighten=tighten, label="C2 (certified)")
-    space.meta.update({"range": orientations, "step": step, "theta_rad": theta, "tighten_mm": tighten,
+    space.meta.update({"range": orientations, "step": step, "theta_rad": theta, "tighten_mm": tighten.max(),
+                       "tighten_per_face_mm": tighten,
                        "R_frame": np.asarray(R_frame, float)})
     return space

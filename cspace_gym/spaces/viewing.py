@@ -67,7 +67,7 @@ def _rows(A: FloatArray, b: FloatArray, R_d: FloatArray, c: FloatArray, points: 
 
 def device_space(sensor: Sensor, device: str, points: ArrayLike, rotations: ArrayLike, *,
                  frame: str | None = None, accuracy: bool = False, kinematic_error: ArrayLike | None = None,
-                 tighten: float = 0.0, label: str = "C1") -> CSpace:
+                 tighten: float | ArrayLike = 0.0, label: str = "C1") -> CSpace:
     """Positions of positioning frame ``frame`` from which ``device`` sees every point.
 
     Arguments:
@@ -80,7 +80,8 @@ def device_space(sensor: Sensor, device: str, points: ArrayLike, rotations: Arra
         accuracy: also apply the device's depth limits (C5, exact).
         kinematic_error: per-axis half widths (mm) of a position error box along the
             reference device axes; the space is eroded by it (C4, exact).
-        tighten: extra margin (mm) subtracted from every row (used by the certified C2).
+        tighten: extra margin (mm) subtracted from every row, or one per face of the viewing
+            polytope (used by the certified C2).
         label: name of the constraint set.
     """
     geo = frame_geometry(sensor, device, frame)
@@ -96,8 +97,14 @@ def device_space(sensor: Sensor, device: str, points: ArrayLike, rotations: Arra
         per = len(A) // len(R_ref)
         AR = np.einsum("mri,mij->mrj", A.reshape(len(R_ref), per, 3), R_ref)
         b = b - (np.abs(AR) @ e).reshape(-1)
-    if tighten:
-        b = b - tighten
+    t = np.asarray(tighten, float)
+    if t.ndim == 0:
+        b = b - float(t)
+    elif t.shape == (len(poly.b),):
+        b = (b.reshape(-1, len(poly.b)) - t).reshape(-1)      # rows are ordered (orientation, point, face)
+    else:
+        raise ValueError(f"device_space: tighten must be a scalar or one value per face ({len(poly.b)}), "
+                         f"got shape {t.shape}")
     conv = Polytope(A, b, normalize=False).with_interior_hint(
         ideal_position(sensor, device, pts.mean(axis=0), R_ref[0], frame))
     R_P = R_ref @ geo.R_ref_P
