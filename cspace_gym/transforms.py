@@ -158,3 +158,33 @@ def checked_transform(field: str, T: ArrayLike) -> Transform:
     if not np.allclose(T[3], [0, 0, 0, 1]):
         raise ValueError(f"{field}: last row must be [0, 0, 0, 1], got {T[3].tolist()}")
     return T
+
+
+def quat_xyzw(R: ArrayLike) -> list[float]:
+    """Unit quaternion (x, y, z, w) of one rotation matrix, Shepperd's method (largest pivot).
+
+    Same result as ``scipy.spatial.transform.Rotation.from_matrix(R).as_quat()`` up to sign
+    (tested) for proper rotations, at a tenth of its per-call cost: the simulator converts every
+    sensor part's pose at every robot placement (``envs.cell.Cell.place``), where scipy's
+    per-call overhead was the largest single cost of an env reset. For many matrices at once use
+    scipy."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, float).tolist()
+    tr = m00 + m11 + m22
+    if tr >= max(m00, m11, m22):
+        w = 0.5 * math.sqrt(max(1.0 + tr, 0.0))
+        f = 0.25 / w
+        q = [(m21 - m12) * f, (m02 - m20) * f, (m10 - m01) * f, w]
+    elif m00 >= m11 and m00 >= m22:
+        x = 0.5 * math.sqrt(max(1.0 + m00 - m11 - m22, 0.0))
+        f = 0.25 / x
+        q = [x, (m01 + m10) * f, (m02 + m20) * f, (m21 - m12) * f]
+    elif m11 >= m22:
+        y = 0.5 * math.sqrt(max(1.0 - m00 + m11 - m22, 0.0))
+        f = 0.25 / y
+        q = [(m01 + m10) * f, y, (m12 + m21) * f, (m02 - m20) * f]
+    else:
+        z = 0.5 * math.sqrt(max(1.0 - m00 - m11 + m22, 0.0))
+        f = 0.25 / z
+        q = [(m02 + m20) * f, (m12 + m21) * f, z, (m10 - m01) * f]
+    n = math.sqrt(sum(c * c for c in q))
+    return [c / n for c in q]

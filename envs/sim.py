@@ -13,8 +13,6 @@ frame in the world, OpenCV-like: +z is the viewing direction, +x points along th
 
 from __future__ import annotations
 
-import math
-
 from typing import NamedTuple
 
 import numpy as np
@@ -22,6 +20,7 @@ import pybullet
 from pybullet_utils import bullet_client
 from scipy.spatial.transform import Rotation
 
+from cspace_gym.transforms import quat_xyzw
 from envs import fanuc
 
 MM = 1e-3  # metres per millimetre
@@ -88,39 +87,10 @@ def projection_from_intrinsics(fx, fy, cx, cy, width, height, near_mm, far_mm) -
                                    -cy / fy * n, (height - cy) / fy * n, near_mm, far_mm)
 
 
-def matrix_to_quat_xyzw(R) -> list:
-    """Unit quaternion (x, y, z, w) of a rotation matrix, Shepperd's method (largest pivot).
-
-    Same result as ``scipy.spatial.transform.Rotation.from_matrix(R).as_quat()`` up to sign
-    (tested) for proper rotations, at a tenth of its per-call cost: this runs for every sensor part
-    at every robot placement (``envs.cell.Cell.place``), where scipy's per-call overhead was the
-    largest single cost of a reset."""
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, float).tolist()
-    tr = m00 + m11 + m22
-    if tr >= max(m00, m11, m22):
-        w = 0.5 * math.sqrt(max(1.0 + tr, 0.0))
-        f = 0.25 / w
-        q = [(m21 - m12) * f, (m02 - m20) * f, (m10 - m01) * f, w]
-    elif m00 >= m11 and m00 >= m22:
-        x = 0.5 * math.sqrt(max(1.0 + m00 - m11 - m22, 0.0))
-        f = 0.25 / x
-        q = [x, (m01 + m10) * f, (m02 + m20) * f, (m21 - m12) * f]
-    elif m11 >= m22:
-        y = 0.5 * math.sqrt(max(1.0 - m00 + m11 - m22, 0.0))
-        f = 0.25 / y
-        q = [(m01 + m10) * f, y, (m12 + m21) * f, (m02 - m20) * f]
-    else:
-        z = 0.5 * math.sqrt(max(1.0 - m00 - m11 + m22, 0.0))
-        f = 0.25 / z
-        q = [(m02 + m20) * f, (m12 + m21) * f, z, (m10 - m01) * f]
-    n = math.sqrt(sum(c * c for c in q))
-    return [c / n for c in q]
-
-
 def pose_to_pos_quat(T_mm):
     """4x4 pose in mm -> (position in m, quaternion xyzw) for pybullet."""
     T = np.asarray(T_mm, dtype=float)
-    return (T[:3, 3] * MM).tolist(), matrix_to_quat_xyzw(T[:3, :3])
+    return (T[:3, 3] * MM).tolist(), quat_xyzw(T[:3, :3])
 
 
 def pos_quat_to_pose(pos_m, quat_xyzw) -> np.ndarray:

@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from envs import fanuc  # noqa: E402
-from envs.sim import (Simulator, matrix_to_quat_xyzw, pose_to_pos_quat, pos_quat_to_pose,  # noqa: E402
+from envs.sim import (Simulator, pos_quat_to_pose, pose_to_pos_quat,  # noqa: E402
                       projection_from_fov, projection_from_intrinsics, projection_from_roi, roi_aspect,
                       view_matrix)
 
@@ -24,23 +24,15 @@ def pose(R=np.eye(3), t=(0.0, 0.0, 0.0)):
     return T
 
 
-def test_matrix_to_quat_matches_scipy_including_half_turns():
+def test_pose_round_trip_mm_to_pybullet_and_back():
     from scipy.spatial.transform import Rotation
 
     rng = np.random.default_rng(0)
-    R = list(Rotation.random(2000, random_state=1).as_matrix())
-    for axis in np.eye(3):                                   # every Shepperd branch: half turns, identity
-        R.append(Rotation.from_rotvec(np.pi * axis).as_matrix())
-        R.append(Rotation.from_rotvec((np.pi - 1e-9) * axis).as_matrix())
-    R.append(Rotation.from_rotvec(np.pi * np.array([1.0, 1.0, 0.0]) / np.sqrt(2)).as_matrix())
-    R.append(np.eye(3))
-    for M in R:
-        q = np.array(matrix_to_quat_xyzw(M))
-        ref = Rotation.from_matrix(M).as_quat()
-        assert abs(np.linalg.norm(q) - 1) < 1e-12
-        assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-9
-    T = pose(Rotation.random(random_state=2).as_matrix(), rng.uniform(-900, 900, 3))
-    assert np.allclose(pos_quat_to_pose(*pose_to_pos_quat(T)), T, atol=1e-9)
+    for k in range(20):
+        T = pose(Rotation.random(random_state=k).as_matrix(), rng.uniform(-900, 900, 3))
+        pos, quat = pose_to_pos_quat(T)
+        assert np.allclose(pos, T[:3, 3] / 1000.0)                 # pybullet gets metres
+        assert np.allclose(pos_quat_to_pose(pos, quat), T, atol=1e-9)
 
 
 # camera 3 m behind the robot looking along world +x: cam z = +x, cam x = -y, cam y = -z

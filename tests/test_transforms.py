@@ -5,8 +5,8 @@ import pytest
 from cspace_gym import Feature, check_viewpoint, comet_pro_ae
 from cspace_gym.spaces import ideal_position
 from cspace_gym.transforms import (NULL_ORIENTATION, device_orientation, euler_zyx, frame_from_normal,
-                                   incidence_angle, invert, make_transform, matrix_to_euler_zyx, pose, rot_x,
-                                   rot_y, rot_z)
+                                   incidence_angle, invert, make_transform, matrix_to_euler_zyx, pose, quat_xyzw,
+                                   rot_x, rot_y, rot_z)
 
 
 def test_euler_zyx_is_z_then_y_then_x(rng):
@@ -78,3 +78,19 @@ def test_frame_from_normal_orthonormal(rng):
         np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
         assert np.linalg.det(R) == pytest.approx(1.0)
         np.testing.assert_allclose(R[:, 2], n / np.linalg.norm(n), atol=1e-12)
+
+
+def test_quat_xyzw_matches_scipy_including_half_turns():
+    from scipy.spatial.transform import Rotation
+
+    R = list(Rotation.random(2000, random_state=1).as_matrix())
+    for axis in np.eye(3):                                   # every Shepperd branch: half turns, identity
+        R.append(Rotation.from_rotvec(np.pi * axis).as_matrix())
+        R.append(Rotation.from_rotvec((np.pi - 1e-9) * axis).as_matrix())
+    R.append(Rotation.from_rotvec(np.pi * np.array([1.0, 1.0, 0.0]) / np.sqrt(2)).as_matrix())
+    R.append(np.eye(3))
+    for M in R:
+        q = np.array(quat_xyzw(M))
+        ref = Rotation.from_matrix(M).as_quat()
+        assert abs(np.linalg.norm(q) - 1) < 1e-12
+        assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-9
