@@ -28,8 +28,6 @@ error (e.g. near >= far) raises one :class:`SceneError` naming the file, the key
 """
 from __future__ import annotations
 
-import contextlib
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,20 +38,12 @@ from .feature import Feature
 from .frustum import Frustum
 from .orientation import OrientationRange, world_rotations
 from .robot import RobotModel
+from .scene_reader import Reader, SceneError
 from .sensor import ImagingDevice, Sensor
-from .transforms import pose
 from .types import FloatArray, Transform
 
 SCENE_DIR = Path(__file__).with_name("scenes")
 DEFAULT_RANGE_STEP = 2.5
-
-
-class SceneError(ValueError):
-    """A scene file could not be loaded: ``file``, ``key`` (key path) and ``reason``."""
-
-    def __init__(self, file, key: str, reason: str):
-        self.file, self.key, self.reason = str(file), key, reason
-        super().__init__(f"{file}: {key or '<root>'}: {reason}")
 
 
 @dataclass(frozen=True)
@@ -103,81 +93,8 @@ class Scene:
         return (self.object_body,) + tuple(self.occluders)
 
 
-# ---------------------------------------------------------------------------- reading helpers
-class _Reader:
-    def __init__(self, file):
-        self.file = file
-
-    def fail(self, key: str, reason: str):
-        raise SceneError(self.file, key, reason)
-
-    @contextlib.contextmanager
-    def domain(self, key: str):
-        """Turn a domain model's ValueError into a SceneError at ``key``."""
-        try:
-            yield
-        except SceneError:
-            raise
-        except ValueError as exc:
-            self.fail(key, str(exc))
-
-    def mapping(self, key, v, required=(), optional=()):
-        if not isinstance(v, dict):
-            self.fail(key, f"expected a mapping, got {type(v).__name__}")
-        for k in v:
-            if k not in required and k not in optional:
-                self.fail(_join(key, k), f"unknown key; allowed keys: {sorted(list(required) + list(optional))}")
-        for k in required:
-            if k not in v:
-                self.fail(_join(key, k), "missing required field")
-        return v
-
-    def seq(self, key, v, min_len=0):
-        if not isinstance(v, list):
-            self.fail(key, f"expected a list, got {type(v).__name__}")
-        if len(v) < min_len:
-            self.fail(key, f"expected at least {min_len} entries, got {len(v)}")
-        return v
-
-    def text(self, key, v):
-        if not isinstance(v, str) or not v:
-            self.fail(key, f"expected a non-empty string, got {v!r}")
-        return v
-
-    def num(self, key, v, allow_none=False):
-        if v is None and allow_none:
-            return None
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            self.fail(key, f"expected a number, got {v!r}")
-        if not math.isfinite(v):
-            self.fail(key, f"must be finite (no NaN or inf), got {v!r}")
-        return float(v)
-
-    def vec(self, key, v, n, allow_none=False):
-        self.seq(key, v)
-        if len(v) != n:
-            self.fail(key, f"expected {n} numbers, got {len(v)}")
-        return [self.num(f"{key}[{i}]", x, allow_none) for i, x in enumerate(v)]
-
-    def pose(self, key, d):
-        xyz = self.vec(_join(key, "xyz"), d.get("xyz", [0, 0, 0]), 3)
-        eul = self.vec(_join(key, "euler_zyx"), d.get("euler_zyx", [0, 0, 0]), 3)
-        return pose(xyz, eul)
-
-    def unique(self, key, names):
-        seen = {}
-        for i, n in enumerate(names):
-            if n in seen:
-                self.fail(f"{key}[{i}].name", f"duplicate name {n!r} (also {key}[{seen[n]}])")
-            seen[n] = i
-
-
-def _join(key, k):
-    return f"{key}.{k}" if key else str(k)
-
-
 # ---------------------------------------------------------------------------- sections
-def _sensor(rd: _Reader, d) -> Sensor:
+def _sensor(rd: Reader, d) -> Sensor:
     rd.mapping("sensor", d, ("devices",), ("reference", "tcp", "max_incidence", "kinematic_error", "name"))
     devs = rd.seq("sensor.devices", d["devices"], 1)
     specs = []
@@ -246,7 +163,7 @@ def _sensor(rd: _Reader, d) -> Sensor:
         return Sensor(devices, transforms, reference=ref, tcp=tcp, kinematic_error=kin, name=name)
 
 
-def _mesh_shape(rd: _Reader, key, d, base_dir: Path):
+def _mesh_shape(rd: Reader, key, d, base_dir: Path):
     """Mesh (object frame, before the entry's own pose) from ``shape`` or ``mesh``."""
     import trimesh
 
@@ -278,7 +195,7 @@ def _mesh_shape(rd: _Reader, key, d, base_dir: Path):
     rd.fail(f"{key}.shape", f"expected 'icosahedron', 'octahedron', {{box: [x, y, z]}} or a mesh, got {s!r}")
 
 
-def _body(rd: _Reader, key, d, name, mesh, T):
+def _body(rd: Reader, key, d, name, mesh, T):
     """Validated body (make_body) of an object/occluder entry, moved to the world by T."""
     from .bodies import make_body
 
@@ -288,7 +205,7 @@ def _body(rd: _Reader, key, d, name, mesh, T):
     return body.transformed(T)
 
 
-def _object(rd: _Reader, d, base_dir):
+def _object(rd: Reader, d, base_dir):
     rd.mapping("object", d, (), ("xyz", "euler_zyx", "shape", "mesh", "decomposition", "name"))
     T = rd.pose("object", d)
     mesh = _mesh_shape(rd, "object", d, base_dir)
@@ -298,7 +215,7 @@ def _object(rd: _Reader, d, base_dir):
     return T, _body(rd, "object", d, name, mesh, T)
 
 
-def _features(rd: _Reader, items, T_obj):
+def _features(rd: Reader, items, T_obj):
     rd.seq("features", items, 1)
     local = []
     for i, f in enumerate(items):
@@ -321,7 +238,7 @@ def _features(rd: _Reader, items, T_obj):
     return tuple(local), tuple(f.transformed(T_obj) for f in local)
 
 
-def _occluders(rd: _Reader, items, T_obj, base_dir, taken):
+def _occluders(rd: Reader, items, T_obj, base_dir, taken):
     rd.seq("occluders", items)
     out = []
     for i, o in enumerate(items):
@@ -337,7 +254,7 @@ def _occluders(rd: _Reader, items, T_obj, base_dir, taken):
     return tuple(out)
 
 
-def _robot(rd: _Reader, d) -> RobotModel:
+def _robot(rd: Reader, d) -> RobotModel:
     rd.mapping("robot", d, ("workspace",), ("model", "xyz", "euler_zyx", "mount"))
     model = rd.text("robot.model", d.get("model", "fanuc_m20ia"))
     base = rd.pose("robot", d)
@@ -357,7 +274,7 @@ def _robot(rd: _Reader, d) -> RobotModel:
         return RobotModel(model, base, mount, spec)
 
 
-def _orientation(rd: _Reader, d, feature_names) -> OrientationSpec:
+def _orientation(rd: Reader, d, feature_names) -> OrientationSpec:
     if d is None:
         return OrientationSpec("object", "euler", np.zeros((1, 3)))
     rd.mapping("orientation", d, (), ("relative_to", "euler_zyx", "set", "range", "step"))
@@ -401,7 +318,7 @@ def _resolve(name_or_path) -> Path:
 def load_scene(name_or_path) -> Scene:
     """Load a built-in scene by name (:func:`builtin_scenes`) or a YAML file; raises SceneError."""
     path = _resolve(name_or_path)
-    rd = _Reader(path)
+    rd = Reader(path)
     if not path.is_file():
         rd.fail("", "file not found")
     try:
