@@ -6,7 +6,9 @@
     convex +1, concave -1), valid (1).
 ``occluders`` (MAX_OCCLUDERS * 5,), flat (rows of 5)
     the bodies other than the object nearest to the targets' centroid, as bounding spheres
-    (centre in the base frame, m; radius / 100 mm; valid), padded.
+    (centre in the *task frame*, the frame of the action: x, y across the target, z along its
+    normal, m; radius / 100 mm; valid), padded. Task-frame coordinates make "which way to move
+    away from a blocker" the same function of the observation for every feature pose.
 ``sensor_pose`` (12,)
     the reference device's pose reached (base frame: position in m, rotation matrix row-major).
 ``action`` (6,)
@@ -66,9 +68,10 @@ def task_part(task) -> dict:
         c = (V.min(axis=0) + V.max(axis=0)) / 2
         spheres.append((float(np.linalg.norm(c - centre)), c, float(np.max(np.linalg.norm(V - c, axis=1)))))
     spheres.sort(key=lambda s: s[0])
-    for i, (_, c, r) in enumerate(spheres[:MAX_OCCLUDERS]):
-        O[i] = np.concatenate([c / 1000.0, [r / 100.0, 1.0]])
     amap = task.action_map
+    R, t = amap.frame[:3, :3], amap.frame[:3, 3]
+    for i, (_, c, r) in enumerate(spheres[:MAX_OCCLUDERS]):
+        O[i] = np.concatenate([R.T @ (c - t) / 1000.0, [r / 100.0, 1.0]])
     return {"features": np.clip(F, -10, 10).ravel(), "occluders": np.clip(O, -10, 10).ravel(),
             "orientation_bounds": np.array([amap.tilt_max / 90.0, amap.alpha_range / 180.0], np.float32)}
 

@@ -185,6 +185,27 @@ def test_horizon_truncates_and_is_validated():
             ViewpointSearchEnv(horizon=bad)
 
 
+def test_occluders_observed_in_task_frame():
+    """Occluder rows: bounding-sphere centre in the action's task frame (m), radius / 100 mm."""
+    e = gym.make("CSpaceGym/ViewpointSearchRandom-v0")
+    seen = 0
+    for seed in range(5):
+        obs, _ = e.reset(seed=seed)
+        task = e.unwrapped.task
+        rows = obs["occluders"].reshape(-1, 5)
+        centres = []
+        for b in task.scene.occluders:
+            V = np.asarray(b.mesh.vertices, float)
+            centres.append((V.min(axis=0) + V.max(axis=0)) / 2)
+        for row in rows[rows[:, 4] == 1.0]:
+            world = task.action_map.frame @ np.append(row[:3] * 1000.0, 1.0)
+            assert min(np.linalg.norm(world[:3] - c) for c in centres) < 0.05   # float32 of metres
+            assert row[2] > 0                   # every occluder of the family is above the target
+            seen += 1
+    assert seen >= 5
+    e.close()
+
+
 def test_clipping():
     e1, e2 = gym.make(ENV_IDS[0]), gym.make(ENV_IDS[0])
     e1.reset(seed=5)
