@@ -235,9 +235,7 @@ class Cell:
                     out.append(((part, None), (other, None), d))
                     if first_only:
                         return out
-            near: dict = {}
-            for (_, lb), d in sim.link_distances(part, ROBOT, 0.0).items():
-                near[lb] = min(near.get(lb, np.inf), d)
+            near = sim.link_distances(ROBOT, part, 0.0)
             for link in check_links:
                 d = near.get(link, np.inf)
                 if d < 0.0:

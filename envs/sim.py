@@ -290,20 +290,18 @@ class Simulator:
                                        max_distance_mm * MM, **kw)
         return min((pt[8] for pt in pts), default=np.inf) / MM
 
-    def link_distances(self, body_a: str, body_b: str, max_distance_mm: float) -> dict:
-        """Smallest signed distance (mm) per link pair of two different bodies, from one
-        getClosestPoints call over all their links: ``{(link_a, link_b): mm}`` for the pairs
-        closer than ``max_distance_mm`` (link names; the base link by its name)."""
-        if body_a == body_b:
+    def link_distances(self, body: str, other: str, max_distance_mm: float) -> dict:
+        """Smallest signed distance (mm) from each link of ``body`` to ``other`` (any of its
+        links), from one getClosestPoints call over all links: ``{link name: mm}`` for the links
+        closer than ``max_distance_mm`` (the base link by its name)."""
+        if body == other:
             raise ValueError("link_distances: use closest_points_distance with link indices for one body")
-        names_a = {i: n for n, i in self._links[body_a].items()}
-        names_b = {i: n for n, i in self._links[body_b].items()}
+        names = {i: n for n, i in self._links[body].items()}
         out: dict = {}
-        for pt in self._p.getClosestPoints(self._bodies[body_a], self._bodies[body_b], max_distance_mm * MM):
-            key = (names_a[pt[3]], names_b[pt[4]])
-            d = pt[8] / MM
-            if d < out.get(key, np.inf):
-                out[key] = d
+        for pt in self._p.getClosestPoints(self._bodies[body], self._bodies[other], max_distance_mm * MM):
+            link, d = names[pt[3]], pt[8] / MM
+            if d < out.get(link, np.inf):
+                out[link] = d
         return out
 
     def colliding_pairs(self, robot_name: str, others=(), margin_mm: float = 0.0,
@@ -332,9 +330,7 @@ class Simulator:
                         if first_only:
                             return out
         for other in others:
-            near = {}
-            for (la, _), d in self.link_distances(robot_name, other, margin_mm).items():
-                near[la] = min(near.get(la, np.inf), d)
+            near = self.link_distances(robot_name, other, margin_mm)
             for link in links:               # in link order, as the per-link queries were
                 d = near.get(link, np.inf)
                 if d < margin_mm:

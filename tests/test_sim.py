@@ -208,7 +208,7 @@ def test_link_distances_equal_per_link_queries():
         for _ in range(150):
             q = rng.uniform(-1, 1, 6) * np.array([170, 90, 150, 190, 130, 360]) * 0.6
             sim.set_joint_angles("robot", q)
-            got = {la: d for (la, _), d in sim.link_distances("robot", "obstacle", 30.0).items()}
+            got = sim.link_distances("robot", "obstacle", 30.0)
             for link in sim._collision_links["robot"]:
                 ref = sim.closest_points_distance("robot", "obstacle", 30.0, link_a=link)
                 if np.isfinite(ref):
