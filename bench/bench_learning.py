@@ -37,6 +37,11 @@ def main(argv=None) -> int:
     ap.add_argument("--eval-episodes", type=int, default=50)
     ap.add_argument("--n-envs", type=int, default=2)
     ap.add_argument("--horizon", type=int, default=20, help="training episode length (1: one-shot placement)")
+    ap.add_argument("--gamma", type=float, default=0.99,
+                    help="discount; 0 for --horizon 1 (a one-shot placement is a contextual bandit: "
+                         "bootstrapping on the truncated step would value tries the episode never has)")
+    ap.add_argument("--search", default="cem,oracle,normal-offset,oracle-center",
+                    help="search agents evaluated after training (empty: none)")
     ap.add_argument("--vec", default="dummy")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--budget", type=int, default=100)
@@ -50,7 +55,7 @@ def main(argv=None) -> int:
     for algo in [a.strip() for a in args.algos.split(",") if a.strip()]:
         out = os.path.join(args.out, algo)
         cfg = TrainConfig(algo, args.env, args.steps, out, seed=args.seed, n_envs=args.n_envs, vec=args.vec,
-                          eval_every=args.eval_every, eval_episodes=args.eval_episodes, horizon=args.horizon,
+                          eval_every=args.eval_every, eval_episodes=args.eval_episodes, horizon=args.horizon, gamma=args.gamma,
                           checkpoint_every=args.eval_every)
         t = time.perf_counter()
         conf = train(cfg, resume=args.resume, progress=not args.no_progress)
@@ -71,18 +76,20 @@ def main(argv=None) -> int:
     t = time.perf_counter()
     horizon = evaluate(args.env, models, args.episodes, seed=args.seed, budget=20, margins=True,
                        progress=not args.no_progress) if models else None
-    search = evaluate(args.env, ["cem", "oracle", "normal-offset", "oracle-center"], args.episodes, seed=args.seed,
-                      budget=args.budget, margins=True, progress=not args.no_progress)
+    names = [a.strip() for a in args.search.split(",") if a.strip()]
+    search = evaluate(args.env, names, args.episodes, seed=args.seed, budget=args.budget, margins=True,
+                      progress=not args.no_progress) if names else {"env": args.env, "agents": {}}
     print()
     if horizon:
         print(table(horizon))
         print()
-    print(table(search))
+    if search["agents"]:
+        print(table(search))
     print(f"evaluation wall time {time.perf_counter() - t:.0f} s")
     os.makedirs(args.out, exist_ok=True)
     summary["policies"], summary["search"] = horizon, search
     write_json(summary, os.path.join(args.out, "bench_learning.json"))
-    merged = dict(search)
+    merged = dict(search if search["agents"] else horizon)
     merged["agents"] = {**(horizon["agents"] if horizon else {}), **search["agents"]}
     merged["budget"] = max(args.budget, 20)
     plot(merged, os.path.join(args.out, "bench_learning.png"))
