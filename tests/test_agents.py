@@ -284,6 +284,25 @@ def test_tiny_ppo_trains_saves_resumes_and_evaluates(tmp_path):
     env.close()
 
 
+def test_tiny_sac_one_shot_trains_resumes_with_replay_buffer_and_evaluates(tmp_path):
+    """The one-shot setting of the learning benchmark (SAC, horizon 1, gamma 0) end to end."""
+    from agents.train import TrainConfig, train
+
+    out = tmp_path / "sac"
+    kw = dict(seed=2, n_envs=1, vec="dummy", eval_every=150, eval_episodes=3, checkpoint_every=150,
+              learning_starts=50, horizon=1, gamma=0.0)
+    conf = train(TrainConfig("sac", FIXED, 300, str(out), **kw), progress=False)
+    assert conf["timesteps"] >= 300
+    assert conf["config"]["horizon"] == 1 and conf["config"]["gamma"] == 0.0
+    assert conf["final_eval"]["length_mean"] == 1.0           # one-step episodes
+    assert (out / "checkpoints" / "last_replay_buffer.pkl").exists()
+    conf2 = train(TrainConfig("sac", FIXED, 450, str(out), **kw), resume=True, progress=False)
+    assert conf2["timesteps"] >= 450 and conf2["resume_count"] == 1
+    res = evaluate(FIXED, [f"sac:{out}"], episodes=2, seed=0, budget=3, margins=False, reference=False,
+                   progress=False)
+    assert res["agents"][f"sac:{out}"]["episodes"] == 2
+
+
 def test_train_rejects_bad_config(tmp_path):
     from agents.train import TrainConfig, train
 
