@@ -55,8 +55,8 @@ def main(argv=None) -> int:
     for algo in [a.strip() for a in args.algos.split(",") if a.strip()]:
         out = os.path.join(args.out, algo)
         cfg = TrainConfig(algo, args.env, args.steps, out, seed=args.seed, n_envs=args.n_envs, vec=args.vec,
-                          eval_every=args.eval_every, eval_episodes=args.eval_episodes, horizon=args.horizon, gamma=args.gamma,
-                          checkpoint_every=args.eval_every)
+                          eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+                          checkpoint_every=args.eval_every, horizon=args.horizon, gamma=args.gamma)
         t = time.perf_counter()
         conf = train(cfg, resume=args.resume, progress=not args.no_progress)
         wall = time.perf_counter() - t
@@ -74,23 +74,23 @@ def main(argv=None) -> int:
         models.append(f"{algo}:{out}")
 
     t = time.perf_counter()
-    horizon = evaluate(args.env, models, args.episodes, seed=args.seed, budget=20, margins=True,
-                       progress=not args.no_progress) if models else None
+    policies = evaluate(args.env, models, args.episodes, seed=args.seed, budget=20, margins=True,
+                        progress=not args.no_progress) if models else None
     names = [a.strip() for a in args.search.split(",") if a.strip()]
     search = evaluate(args.env, names, args.episodes, seed=args.seed, budget=args.budget, margins=True,
                       progress=not args.no_progress) if names else {"env": args.env, "agents": {}}
     print()
-    if horizon:
-        print(table(horizon))
+    if policies:
+        print(table(policies))
         print()
     if search["agents"]:
         print(table(search))
     print(f"evaluation wall time {time.perf_counter() - t:.0f} s")
     os.makedirs(args.out, exist_ok=True)
-    summary["policies"], summary["search"] = horizon, search
+    summary["policies"], summary["search"] = policies, search
     write_json(summary, os.path.join(args.out, "bench_learning.json"))
-    merged = dict(search if search["agents"] else horizon)
-    merged["agents"] = {**(horizon["agents"] if horizon else {}), **search["agents"]}
+    merged = dict(search if search["agents"] else policies)
+    merged["agents"] = {**(policies["agents"] if policies else {}), **search["agents"]}
     merged["budget"] = max(args.budget, 20)
     plot(merged, os.path.join(args.out, "bench_learning.png"))
     print(f"wrote {os.path.join(args.out, 'bench_learning.json')} and bench_learning.png")

@@ -88,10 +88,10 @@ def certification_tightening(sensor: Sensor, device: str, frame: str | None, the
     depth limits when ``accuracy``) by which the face is lowered so that a space built on a
     grid whose cells deviate by at most ``theta`` radians holds for the whole range (module
     docstring)."""
-    geo = frame_geometry(sensor, device, frame)
-    A = geo.device.viewing_polytope(with_accuracy=accuracy).A
     if not 0.0 <= theta <= np.pi / 2:
         raise ValueError(f"certification_tightening: theta must be in [0, pi/2] rad, got {theta}")
+    geo = frame_geometry(sensor, device, frame)
+    A = geo.device.viewing_polytope(with_accuracy=accuracy).A
     U = geo.device.frustum.vertices + geo.c        # vertices relative to the positioning frame origin
     cross = np.linalg.norm(np.cross(A[:, None, :], U[None, :, :]), axis=-1)                   # (f, v)
     radial = np.linalg.norm(A, axis=1)[:, None] * np.linalg.norm(U, axis=1)[None, :]
@@ -101,8 +101,8 @@ def certification_tightening(sensor: Sensor, device: str, frame: str | None, the
     tighten = np.minimum((np.sin(theta) * cross + (1.0 - np.cos(theta)) * radial).max(axis=1),
                          2.0 * np.sin(theta / 2) * radial.max(axis=1))
     if kinematic_error is not None:
-        # the error box turns with the sensor: its support |a R e|_1-weighted grows by at most
-        # theta |a| |e| (each corner of the box moves by at most theta |e|)
+        # the error box turns with the sensor: each of its corners moves by at most theta |e|,
+        # so its support along a face normal a grows by at most theta |a| |e|
         tighten = tighten + theta * np.linalg.norm(A, axis=1) * float(np.linalg.norm(kinematic_error))
     return tighten
 
