@@ -14,6 +14,10 @@ Constraint keys (per device ``d``):
 ``occlusion[d]`` every line of sight from d to every surface point free of ``bodies`` (C6, by
 ray casting), when bodies are given. Its margin is +1 (clear) or -1 (hidden): ray casting
 gives no distance.
+
+Keys are :class:`Constraint` values: strings (``"frustum[s1]"``, so they print, compare and
+serialise as before) that carry their ``group`` and ``device`` as attributes, so no caller ever
+parses them.
 """
 from __future__ import annotations
 
@@ -26,6 +30,26 @@ from .feature import Feature
 from .sensor import Sensor
 from .transforms import incidence_angle, invert
 from .types import ArrayLike, BoolArray, FloatArray
+
+
+class Constraint(str):
+    """A constraint key: ``group`` (``"frustum"``, ``"depth"``, ...) and the ``device`` it holds
+    for (None for sensor-wide constraints such as ``"workspace"``). It *is* its display string
+    ``"group[device]"`` (or ``"group"``), so dicts keyed by it read like string-keyed dicts."""
+
+    def __new__(cls, group: str, device: str | None = None):
+        if not isinstance(group, str) or not group or "[" in group:
+            raise ValueError(f"constraint group must be a non-empty name without '[', got {group!r}")
+        self = super().__new__(cls, group if device is None else f"{group}[{device}]")
+        self.group, self.device = group, device
+        return self
+
+    def __getnewargs__(self):
+        return (self.group, self.device)
+
+
+#: Groups whose margin is not a distance in mm (incidence: degrees; occlusion by ray casting: +-1).
+NON_POSITIONAL = ("incidence", "occlusion")
 
 
 @dataclass
@@ -47,10 +71,10 @@ class ViewpointCheck:
     def margin(self) -> FloatArray:
         """Smallest positional margin (mm) over the constraints that have one (all but
         incidence, in degrees, and occlusion, a +-1 flag)."""
-        vals = [v for k, v in self.margins.items() if not k.startswith(("incidence", "occlusion"))]
+        vals = [v for k, v in self.margins.items() if k.group not in NON_POSITIONAL]
         return np.min(vals, axis=0)
 
-    def violated(self, i: int = 0) -> list[str]:
+    def violated(self, i: int = 0) -> list[Constraint]:
         """Names of the constraints pose ``i`` violates."""
         return [k for k, v in self.margins.items() if v[i] < 0]
 
@@ -94,21 +118,21 @@ def check_viewpoint(sensor: Sensor, features: Feature | Sequence[Feature], poses
         y = np.einsum("nji,nkj->nki", R, pts[None] - o[:, None])          # (n, k, 3) device frame
         A, b = dev.frustum.halfspaces
         slack = b - y @ A.T                                                 # (n, k, f)
-        out.margins[f"frustum[{name}]"] = slack.min(axis=(1, 2))
+        out.margins[Constraint("frustum", name)] = slack.min(axis=(1, 2))
         A2, b2 = dev.accuracy_halfspaces()
         slack2 = b2 - y @ A2.T if accuracy and len(A2) else np.zeros(slack.shape[:2] + (0,))
         if slack2.shape[-1]:
-            out.margins[f"depth[{name}]"] = slack2.min(axis=(1, 2))
+            out.margins[Constraint("depth", name)] = slack2.min(axis=(1, 2))
         if kinematic_error is not None:
             e = np.asarray(kinematic_error, float)
             R_ref_d = sensor.device_in_reference(name)[:3, :3]
             allA = np.vstack([A, A2]) if slack2.shape[-1] else A
             support = np.abs(allA @ R_ref_d.T) @ e
             both = np.concatenate([slack, slack2], axis=-1) - support
-            out.margins[f"kinematic[{name}]"] = both.min(axis=(1, 2))
+            out.margins[Constraint("kinematic", name)] = both.min(axis=(1, 2))
         if incidence and dev.max_incidence is not None:
             ang = np.stack([incidence_angle(f.normal, R[:, :, 2]) for f in feats], 1)   # (n, features)
-            out.margins[f"incidence[{name}]"] = dev.max_incidence - ang.max(axis=1)
+            out.margins[Constraint("incidence", name)] = dev.max_incidence - ang.max(axis=1)
     if bodies is not None:
         from .spaces.occlusion import line_of_sight_clear
 
@@ -123,5 +147,5 @@ def check_viewpoint(sensor: Sensor, features: Feature | Sequence[Feature], poses
                 clear_all[name] &= clear
         if any(per_feature.get(f.name) for f in feats):
             for name, clear in clear_all.items():
-                out.margins[f"occlusion[{name}]"] = np.where(clear, 1.0, -1.0)
+                out.margins[Constraint("occlusion", name)] = np.where(clear, 1.0, -1.0)
     return out

@@ -1,6 +1,7 @@
 """The env's analytic check of a pose (no pybullet): joint C-space membership, per constraint.
 
-Constraint keys and margins (>= 0 satisfied; mm unless noted):
+Constraint keys (:class:`Constraint`: ``group`` and ``device``, displayed ``"group[device]"``) and
+margins (>= 0 satisfied; mm unless noted):
 
 ``frustum[d]``, ``depth[d]``, ``kinematic[d]``, ``incidence[d]`` (deg)
     :func:`cspace_gym.check.check_viewpoint` (C1/C3, C5, C4, C2) for every device d;
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from cspace_gym.check import Constraint
 from cspace_gym.transforms import incidence_angle
 from cspace_gym.spaces.occlusion_check import OcclusionTest
 from cspace_gym.spaces.workspace import ShellRegion, workspace_regions
@@ -27,6 +29,16 @@ GROUPS = ("frustum", "depth", "kinematic", "incidence", "occlusion", "workspace"
 #: Margin scale per group for the observation (tanh(margin / scale)) and dense shaping.
 SCALES = {"frustum": 100.0, "depth": 100.0, "kinematic": 100.0, "incidence": 10.0, "occlusion": 20.0,
           "workspace": 100.0}
+
+__all__ = ["GROUPS", "SCALES", "Constraint", "AnalyticCheck", "group_of", "satisfied", "group_margins"]
+
+
+def group_of(key: Constraint) -> str:
+    """The constraint group of a key (``Constraint.group``); a plain string is refused, since
+    its group could only be guessed by parsing it."""
+    if not isinstance(key, Constraint):
+        raise TypeError(f"constraint keys are envs.analytic.Constraint values, got {type(key).__name__} {key!r}")
+    return key.group
 
 
 class AnalyticCheck:
@@ -66,16 +78,16 @@ class AnalyticCheck:
             origins.append(o)
             y = np.matmul(self.points[None] - o[:, None], R)          # device-frame points (n, k, 3)
             slack = b - y @ A.T
-            m[f"frustum[{name}]"] = slack.min(axis=(1, 2))
+            m[Constraint("frustum", name)] = slack.min(axis=(1, 2))
             slack2 = b2 - y @ A2.T if len(A2) else None
             if slack2 is not None:
-                m[f"depth[{name}]"] = slack2.min(axis=(1, 2))
+                m[Constraint("depth", name)] = slack2.min(axis=(1, 2))
             if sup is not None:
                 both = (np.concatenate([slack, slack2], axis=-1) if slack2 is not None else slack) - sup
-                m[f"kinematic[{name}]"] = both.min(axis=(1, 2))
+                m[Constraint("kinematic", name)] = both.min(axis=(1, 2))
             if max_inc is not None:
                 ang = incidence_angle(self.normals[None], R[:, None, :, 2])
-                m[f"incidence[{name}]"] = max_inc - ang.max(axis=1)
+                m[Constraint("incidence", name)] = max_inc - ang.max(axis=1)
         return m, np.stack(origins, 1)
 
     def _workspace(self, P: np.ndarray) -> np.ndarray | None:
@@ -85,7 +97,7 @@ class AnalyticCheck:
             return self._shell.margin(P[:, :3, 3])
         return np.array([workspace_regions(self.robot, T[:3, :3][None])[0].margin(T[None, :3, 3])[0] for T in P])
 
-    def margins(self, poses: np.ndarray) -> dict[str, np.ndarray]:
+    def margins(self, poses: np.ndarray) -> dict[Constraint, np.ndarray]:
         """Per-constraint margins of (n, 4, 4) poses (exact occlusion margins: use for few poses)."""
         P = np.asarray(poses, float).reshape(-1, 4, 4)
         m, origins = self._view_margins(P)
@@ -96,10 +108,10 @@ class AnalyticCheck:
             occ[:] = -np.inf
         occ = occ.reshape(n, D)
         for j, d in enumerate(self.sensor.device_names):
-            m[f"occlusion[{d}]"] = occ[:, j]
+            m[Constraint("occlusion", d)] = occ[:, j]
         w = self._workspace(P)
         if w is not None:
-            m["workspace"] = w
+            m[Constraint("workspace")] = w
         return m
 
     def ok(self, poses: np.ndarray) -> np.ndarray:
@@ -116,15 +128,15 @@ class AnalyticCheck:
         return ok
 
 
-def satisfied(margins: dict) -> dict[str, bool]:
+def satisfied(margins: dict) -> dict[Constraint, bool]:
     """Outcome per constraint: margin >= 0, occlusion strictly > 0 (hidden at 0 contact)."""
-    return {k: bool(v >= 0 if not k.startswith("occlusion") else v > 0) for k, v in margins.items()}
+    return {k: bool(v > 0 if group_of(k) == "occlusion" else v >= 0) for k, v in margins.items()}
 
 
 def group_margins(margins: dict) -> dict[str, float]:
     """Smallest margin per constraint group (over devices)."""
     out: dict[str, float] = {}
     for k, v in margins.items():
-        g = k.split("[", 1)[0]
+        g = group_of(k)
         out[g] = min(out.get(g, np.inf), float(v))
     return out
