@@ -175,10 +175,16 @@ class Cell:
         self._cell_bodies.append(FLOOR)
 
     # ------------------------------------------------------------------ extra occluders
-    def add_box(self, name: str, half_extents_mm, pose_mm) -> str:
-        """Add a static box (an extra occluder) that the collision check and the renderer see."""
+    def add_box(self, name: str, half_extents_mm, pose_mm, feature: str | None = None) -> str:
+        """Add a static box that the collision check and the renderer see: an extra occluder,
+        or with ``feature`` the patch of that feature (registered in :attr:`feature_bodies`, so
+        that the render check knows the feature's own body)."""
+        if feature is not None and feature in self.feature_bodies:
+            raise ValueError(f"feature {feature!r} already has a body ({self.feature_bodies[feature]!r})")
         self.sim.create_box(name, half_extents_mm, pose_mm, rgba=(0.3, 0.5, 0.8, 1.0))
         self._cell_bodies.append(name)
+        if feature is not None:
+            self.feature_bodies[feature] = name
         return name
 
     def add_body(self, body, name: str | None = None) -> str:
@@ -188,11 +194,14 @@ class Cell:
         return name
 
     def remove(self, name: str) -> None:
-        """Remove an extra body added by :meth:`add_box` / :meth:`add_body`."""
+        """Remove an extra body added by :meth:`add_box` / :meth:`add_body` (and its feature
+        registration, if it was a feature's patch)."""
         if name in (ROBOT, FLOOR, "object") or name in self._sensor_parts:
             raise ValueError(f"{name!r} is part of the scene; only added bodies can be removed")
         self._cell_bodies.remove(name)
         self.sim.remove_body(name)
+        for feat in [f for f, b in self.feature_bodies.items() if b == name]:
+            del self.feature_bodies[feat]
 
     # ------------------------------------------------------------------ state
     def place(self, q_deg) -> None:
@@ -206,9 +215,11 @@ class Cell:
             pos, quat = pose_to_pos_quat(T_ref @ T_part)
             cli.resetBasePositionAndOrientation(self.sim.body_id(name), pos, quat)
 
-    def reached_pose(self) -> np.ndarray:
-        """World pose (4x4, mm) of the reference device from the FK of the current joints."""
-        return self.base @ fanuc.forward_kinematics(self.q) @ self.mount
+    def reached_pose(self, q_deg=None) -> np.ndarray:
+        """World pose (4x4, mm) of the reference device from the FK of joints ``q_deg``
+        (degrees; default: the current joints). Numpy only: the placement is not touched."""
+        q = self.q if q_deg is None else np.asarray(q_deg, float).reshape(6)
+        return self.base @ fanuc.forward_kinematics(q) @ self.mount
 
     def tool0_target(self, T_ref_world) -> np.ndarray:
         """tool0 pose in base_link that puts the reference device at ``T_ref_world``."""
@@ -255,8 +266,7 @@ class Cell:
         limits, ordered by distance to ``q_current`` (default: the current joints), filtered
         by :meth:`collision_free`. The current placement is restored afterwards."""
         q0 = self.q.copy()
-        ref = q0 if q_current is None else np.asarray(q_current, float)
-        sols = fanuc.inverse_kinematics(self.tool0_target(T_ref_world), ref)
+        sols = self.ik_solutions(T_ref_world, q_current)
         good = []
         try:
             for q in sols:
@@ -268,6 +278,23 @@ class Cell:
         finally:
             self.place(q0)
         return good
+
+    def ik_solutions(self, T_ref_world, q_current=None) -> np.ndarray:
+        """(k, 6) joint vectors (degrees) that put the reference device at ``T_ref_world``
+        (4x4, mm), collision not checked: analytic OPW IK of the tool0 pose, every solution
+        within the joint limits, nearest to ``q_current`` (default: the current joints) first."""
+        ref = self.q if q_current is None else np.asarray(q_current, float)
+        return fanuc.inverse_kinematics(self.tool0_target(T_ref_world), ref)
+
+    def place_first_collision_free(self, solutions) -> np.ndarray | None:
+        """Place the robot at the first of ``solutions`` ((k, 6) degrees, in order) that is
+        collision-free and return it; None when every one collides (the robot is then left at
+        the last one tried: :meth:`place` moves it)."""
+        for q in np.asarray(solutions, float).reshape(-1, 6):
+            self.place(q)
+            if self.collision_free():
+                return q.copy()
+        return None
 
     def move_to(self, T_ref_world, q_current=None) -> np.ndarray | None:
         """Place the robot at the nearest collision-free IK solution; None when there is none
