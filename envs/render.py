@@ -268,3 +268,21 @@ class RenderCheck:
         T = self.cell.device_poses(T_ref_world)[device]
         _, depth, seg = self.cell.sim.render(T, proj, width, height)
         return depth, seg
+
+
+def render_confirms(res: RenderResult, sensor) -> bool:
+    """The rendering half of the success rule: the robot reached the pose
+    (``res.reachable``), every device sees every surface point of every feature
+    (``res.ok``: in its image and not hidden), and every point's depth lies inside the device's
+    near/far range and its depth limits (the paper's C5 accuracy range, where it has one)."""
+    if not res.ok:
+        return False
+    for name, d in res.devices.items():
+        dev = sensor.device(name)
+        lo, hi = dev.frustum.near, dev.frustum.far
+        if dev.depth_limits is not None:
+            lo = max(lo, dev.depth_limits[0] or lo)
+            hi = min(hi, dev.depth_limits[1] if dev.depth_limits[1] is not None else hi)
+        if np.any(d.depth_mm < lo) or np.any(d.depth_mm > hi):
+            return False
+    return True

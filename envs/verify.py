@@ -42,22 +42,7 @@ from cspace_gym.scene import load_scene
 
 from . import fanuc
 from .cell import Cell
-from .render import RenderCheck
-
-
-def render_confirms(res, sensor) -> bool:
-    """Rendering sees every point from every device, within each device's depth range."""
-    if not res.ok:
-        return False
-    for name, d in res.devices.items():
-        dev = sensor.device(name)
-        lo, hi = dev.frustum.near, dev.frustum.far
-        if dev.depth_limits is not None:
-            lo = max(lo, dev.depth_limits[0] or lo)
-            hi = min(hi, dev.depth_limits[1] if dev.depth_limits[1] is not None else hi)
-        if np.any(d.depth_mm < lo) or np.any(d.depth_mm > hi):
-            return False
-    return True
+from .render import RenderCheck, render_confirms
 
 
 def recall_box(res) -> Polytope:
