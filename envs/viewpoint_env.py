@@ -7,17 +7,16 @@ import numpy as np
 
 from cspace_gym.integrate import integrate
 
-from . import fanuc
-from .analytic import GROUPS, SCALES, group_margins, satisfied
 from .cell import Cell
 from .observation import (depth_vector, observation_space, outcome_vectors, sensor_vector, task_part)
+from .outcome import check_confirm, evaluate_pose, outcome_info
 from .render import RenderCheck
+from .reward import REWARD_MODES, SHAPING, STEP_COST, reward
 from .scene_camera import scene_image
 from .tasks import base_scene, fixed_task, randomised_task, task_statistics
-from .verify import render_confirms
 
-STEP_COST = 0.01
-SHAPING = 0.05
+__all__ = ["ViewpointSearchEnv", "STEP_COST", "SHAPING"]
+
 DELTA_SCALE = 0.25
 MAX_TASK_DRAWS = 100
 ORACLE_ORIENTATIONS = 30
@@ -45,15 +44,26 @@ class ViewpointSearchEnv(gym.Env):
     ``obs_depth=True``.
 
     ## Rewards
-    Success = the reached pose is in the joint C-space (every constraint of
-    :mod:`envs.analytic`) AND rendering confirms every surface point of every target for every
-    device (:func:`envs.verify.render_confirms`) AND analytic IK found a collision-free
-    solution. ``reward_mode="sparse"``: 1 on success, -0.01 otherwise. ``"dense"``: the same
-    plus a shaping term in [-0.05, 0]: -0.05 times the mean over constraint groups of
-    ``clip(-margin / scale, 0, 1)`` (scales in :data:`envs.analytic.SCALES`; unreachable or in
-    collision counts as 1). Success pays 1 and ends the episode, every other step pays at most
-    -0.01: a success at any step k <= 20 returns >= 1 - 19 * 0.06 = -0.14 > -0.2, the best
-    return of an episode without success, so hovering near the boundary never pays.
+    Each step evaluates the commanded pose once (:func:`envs.outcome.evaluate_pose`: IK, the
+    analytic check, placement and collision, rendering) and rewards the outcome
+    (:func:`envs.reward.reward`). Success = the reached pose is in the joint C-space (every
+    constraint of :mod:`envs.analytic`) AND analytic IK found a collision-free solution AND, with
+    ``confirm="render"``, rendering confirms every surface point of every target for every device
+    (:func:`envs.render.render_confirms`). ``reward_mode="sparse"``: 1 on success, -0.01
+    otherwise. ``"dense"``: the same plus, on a step without success, a shaping term in
+    [-w_H, 0]: -w_H times the mean over constraint groups of ``clip(-margin / scale, 0, 1)``
+    (scales in :data:`envs.analytic.SCALES`; unreachable or in collision counts as 1), with
+    ``w_H = 0.05 min(1, 20 / horizon)``. Success pays 1 and ends the episode; a success at any
+    step k <= H returns >= 1 - (0.01 + w_H)(k - 1) > -0.01 H, the best return of an episode
+    without success, for EVERY horizon H (since w_H (H - 1) < 1): hovering near the boundary
+    never pays (:mod:`envs.reward` gives the bound).
+
+    ## Info
+    ``in_cspace``, ``ik_ok``, ``collision_free`` (None: placement not run), ``render_ok`` (None:
+    not rendered), ``success``, ``confirm``; ``constraints`` / ``margins`` per constraint key
+    (:class:`envs.analytic.Constraint`, displayed ``"group[device]"``), ``groups`` (outcome per
+    group of :data:`envs.analytic.GROUPS`, None: not evaluated), ``violated``; and the task's
+    Monte-Carlo figures (``random_success_probability``, ``cspace_volume_mm3``, ...).
 
     ## Starting State
     ``reset`` draws a task (:mod:`envs.tasks`) from ``self.np_random``; the robot is at its
@@ -69,7 +79,10 @@ class ViewpointSearchEnv(gym.Env):
     (built-in name or YAML path; default academic / comet for randomised), ``features``
     (pinned target names), ``reward_mode`` ("sparse" | "dense"), ``action_mode`` ("absolute" |
     "delta"), ``horizon`` (steps per episode, default 20), ``obs_depth``, ``render_mode`` ("rgb_array" |
-    "depth_array"). ``reset(options=...)``: ``scene``, ``features``, ``allow_unsolvable``.
+    "depth_array"), ``confirm`` ("render", the default: the reward as defined, confirmed by
+    rendering | "analytic": exact C-space membership, IK and collision, no rendering -- the fast
+    training mode; ``info["confirm"]`` says which, ``info["render_ok"]`` is then None).
+    ``reset(options=...)``: ``scene``, ``features``, ``allow_unsolvable``.
 
     ## Ground Truth (public, beyond the Gymnasium API; used by :mod:`agents` and evaluation)
     ``env.unwrapped.task`` (:class:`envs.tasks.Task`, replaced at every reset): ``targets`` (the
@@ -90,11 +103,12 @@ class ViewpointSearchEnv(gym.Env):
 
     def __init__(self, task: str = "fixed", multi: bool = False, scene: str | None = None, features=None,
                  reward_mode: str = "sparse", action_mode: str = "absolute", horizon: int = 20,
-                 obs_depth: bool = False, render_mode: str | None = None):
+                 obs_depth: bool = False, render_mode: str | None = None, confirm: str = "render"):
         if task not in ("fixed", "randomised"):
             raise ValueError(f"task must be 'fixed' or 'randomised', got {task!r}")
-        if reward_mode not in ("sparse", "dense"):
+        if reward_mode not in REWARD_MODES:
             raise ValueError(f"reward_mode must be 'sparse' or 'dense', got {reward_mode!r}")
+        check_confirm(confirm)
         if action_mode not in ("absolute", "delta"):
             raise ValueError(f"action_mode must be 'absolute' or 'delta', got {action_mode!r}")
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
@@ -103,14 +117,14 @@ class ViewpointSearchEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self._kwargs = dict(task=task, multi=multi, scene=scene, features=features, reward_mode=reward_mode,
                             action_mode=action_mode, horizon=horizon, obs_depth=obs_depth,
-                            render_mode=render_mode)
+                            render_mode=render_mode, confirm=confirm)
         self.task_kind, self.multi, self.features = task, bool(multi), features
-        self.reward_mode, self.action_mode = reward_mode, action_mode
+        self.reward_mode, self.action_mode, self.confirm = reward_mode, action_mode, confirm
         self.horizon, self.obs_depth, self.render_mode = int(horizon), bool(obs_depth), render_mode
         self.cell = None
         self._closed = False
         self._stats_cache: dict = {}
-        self._check_cache: dict = {}
+        self._fixed_tasks: dict = {}    # task.key -> Task: its analytic check is built once
         self._task_bodies: list = []
         self._load_scene(scene)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (6,), np.float32)
@@ -134,13 +148,9 @@ class ViewpointSearchEnv(gym.Env):
     def _install(self, task):
         for name in self._task_bodies:
             self.cell.remove(name)
-            self.cell.feature_bodies.pop(name.split(":", 1)[1], None)
         self._task_bodies = []
         for name, half, pose, feat in task.boxes:
-            self.cell.add_box(name, half, pose)
-            if feat is not None:
-                self.cell.feature_bodies[feat] = name
-            self._task_bodies.append(name)
+            self._task_bodies.append(self.cell.add_box(name, half, pose, feature=feat))
 
     def _reachable(self, T) -> bool:
         return bool(self.cell.solve_ik(T, max_solutions=1))
@@ -175,9 +185,9 @@ class ViewpointSearchEnv(gym.Env):
                 task = fixed_task(self.base, rng, self.multi, feats)
             else:
                 task = randomised_task(self.base, rng, self.multi)
+            if task.key is not None:      # fixed tasks: reuse the task (its analytic check, its statistics)
+                task = self._fixed_tasks.setdefault(task.key, task)
             self._install(task)
-            if task.key is not None:      # fixed tasks: reuse the analytic check and the statistics
-                task._check = self._check_cache.setdefault(task.key, task.check)
             task.stats = self._statistics(task)
             if task.stats["solvable"] or options.get("allow_unsolvable", False):
                 break
@@ -197,6 +207,7 @@ class ViewpointSearchEnv(gym.Env):
     def _info_base(self) -> dict:
         st = self.task.stats
         return {"in_cspace": False, "render_ok": None, "ik_ok": False, "collision_free": None, "success": False,
+                "confirm": self.confirm,
                 "cspace_volume_mm3": st["cspace_volume_mm3"],
                 "random_success_probability": st["random_success_probability"],
                 "reachable_share": st["reachable_share"], "textbook_ok": st["textbook_ok"],
@@ -215,6 +226,17 @@ class ViewpointSearchEnv(gym.Env):
         return obs
 
     def step(self, action):
+        self._set_action(action)
+        out = evaluate_pose(self.task, self.cell, self.renderer, self.task.action_map.pose(self._a), self._q,
+                            self.confirm)
+        self._q, self._last = out.joints, (out.groups, out.margins)
+        terminated = out.success
+        truncated = (not terminated) and self._steps >= self.horizon
+        info = {**self._info_base(), **outcome_info(out)}
+        return self._obs(), reward(out, self.reward_mode, self.horizon), terminated, truncated, info
+
+    def _set_action(self, action) -> None:
+        """Validate, clip (and in delta mode integrate) the action; count the step."""
         if self.task is None:
             raise RuntimeError("call reset() before step()")
         a = np.asarray(action, dtype=np.float64)
@@ -227,65 +249,16 @@ class ViewpointSearchEnv(gym.Env):
             a = np.clip(self._a + DELTA_SCALE * a, -1.0, 1.0)
         self._a = a
         self._steps += 1
-        task, cell = self.task, self.cell
-        T = task.action_map.pose(a)
-        sols = fanuc.inverse_kinematics(cell.tool0_target(T), self._q)
-        ik_ok = len(sols) > 0
-        if ik_ok:                               # the nearest IK solution; the pose it reaches (FK)
-            self._q = sols[0].copy()
-        T_eval = self._reached() if ik_ok else T
-        margins = {k: float(v[0]) for k, v in task.check.margins(T_eval[None]).items()}
-        sat = satisfied(margins)
-        in_cspace = all(sat.values())
-        placed = render_ok = None               # None: not evaluated (analytically rejected)
-        if in_cspace and ik_ok:                 # nearest collision-free solution, else stay at the nearest
-            placed = False
-            for q in sols:
-                cell.place(q)
-                if cell.collision_free():
-                    placed = True
-                    self._q = q.copy()
-                    break
-            if placed:
-                render_ok = bool(render_confirms(self.renderer.check(list(task.targets)), task.scene.sensor))
-        success = bool(in_cspace and placed and render_ok)
-        groups: dict = {}
-        for k, v in sat.items():  # constraint "group[device]" -> group outcome (all devices)
-            g = k.split("[", 1)[0]
-            groups[g] = groups.get(g, True) and bool(v)
-        groups = {g: groups[g] for g in GROUPS if g in groups}
-        groups.update(ik=ik_ok, collision=placed, render=render_ok)
-        self._last = (groups, margins)
-        reward = 1.0 if success else -STEP_COST
-        if self.reward_mode == "dense" and not success:
-            reward += self.shaping(margins, ik_ok, placed is not False)
-        terminated = success
-        truncated = (not terminated) and self._steps >= self.horizon
-        info = self._info_base()
-        info.update(in_cspace=bool(in_cspace), render_ok=render_ok, ik_ok=bool(ik_ok), collision_free=placed,
-                    success=success,
-                    constraints=sat, margins=margins,
-                    violated=",".join(k for k, v in sat.items() if not v))
-        return self._obs(), float(reward), terminated, truncated, info
 
     def _reached(self) -> np.ndarray:
         """Reference device pose of the current joints (numpy FK, as ``Cell.reached_pose``)."""
-        return self.cell.base @ fanuc.forward_kinematics(self._q) @ self.cell.mount
+        return self.cell.reached_pose(self._q)
 
     def _sync(self):
         """Bring the pybullet robot to the env's joints (it is moved lazily: only collision
         checks and rendering need it)."""
         if not np.array_equal(self.cell.q, self._q):
             self.cell.place(self._q)
-
-    @staticmethod
-    def shaping(margins: dict, ik_ok: bool, collision_free: bool) -> float:
-        """Dense shaping in [-SHAPING, 0]: violations only (see Rewards)."""
-        gm = group_margins(margins)
-        v = [float(np.clip(-gm[g] / SCALES[g], 0.0, 1.0)) if np.isfinite(gm[g]) else float(gm[g] < 0)
-             for g in gm if g in SCALES]
-        v.append(0.0 if (ik_ok and collision_free) else 1.0)     # unreachable or in collision
-        return -SHAPING * float(np.mean(v))
 
     # ------------------------------------------------------------------ oracle
     def sample_valid_action(self, rng: np.random.Generator | None = None) -> np.ndarray | None:
