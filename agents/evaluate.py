@@ -81,14 +81,7 @@ def make_eval_env(env_id: str, budget: int, **env_kwargs):
 
 
 def _groups_violated(info: dict) -> set[str]:
-    out = {k.split("[", 1)[0] for k, v in (info.get("constraints") or {}).items() if not v}
-    if info.get("ik_ok") is False:
-        out.add("ik")
-    if info.get("collision_free") is False:
-        out.add("collision")
-    if info.get("render_ok") is False:
-        out.add("render")
-    return out
+    return {g for g, v in (info.get("groups") or {}).items() if v is False}
 
 
 def _reached_pose(obs: dict) -> np.ndarray:

@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from cspace_gym.integrate import integrate
+from envs.analytic import group_of
 
 from .base import Agent, register
 
@@ -80,7 +81,7 @@ def facet_margin(task, T: np.ndarray) -> float:
     """Exact distance (mm) from T's position to the nearest facet of the convex part of the
     joint C-space at T's orientation (negative outside), from the env's analytic check."""
     m = task.check.margins(np.asarray(T, float)[None])
-    vals = [float(v[0]) for k, v in m.items() if k.split("[", 1)[0] in FACET_GROUPS]
+    vals = [float(v[0]) for k, v in m.items() if group_of(k) in FACET_GROUPS]
     return min(vals) if vals else np.inf
 
 

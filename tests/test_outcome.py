@@ -1,0 +1,222 @@
+"""The pose evaluation (envs.outcome), the reward (envs.reward), constraint keys, confirm modes."""
+import dataclasses
+import itertools
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import envs  # noqa: F401  (registers the ids)
+from envs import tasks
+from envs.analytic import GROUPS, SCALES, AnalyticCheck, Constraint, group_margins, group_of, satisfied
+from envs.outcome import CONFIRM_MODES, Outcome, check_confirm, evaluate_pose, outcome_info, succeeded
+from envs.reward import (SHAPING, STEP_COST, SUCCESS_REWARD, reward, rewards, shaping_weight, violation,
+                         violations)
+
+
+# ---------------------------------------------------------------------------- keys
+def test_constraint_key_is_its_display_string():
+    k = Constraint("frustum", "s1")
+    assert k == "frustum[s1]" and {k: 1}["frustum[s1]"] == 1 and hash(k) == hash("frustum[s1]")
+    assert (k.group, k.device) == ("frustum", "s1")
+    w = Constraint("workspace")
+    assert w == "workspace" and w.device is None and group_of(w) == "workspace"
+    back = pickle.loads(pickle.dumps({k: 1.0}))
+    assert [(c.group, c.device) for c in back] == [("frustum", "s1")]
+
+
+@pytest.mark.parametrize("bad", ["", "frustum[s1]", 3])
+def test_constraint_bad_group(bad):
+    with pytest.raises(ValueError, match="constraint group"):
+        Constraint(bad, "s1")
+
+
+def test_group_of_refuses_plain_strings():
+    with pytest.raises(TypeError, match="Constraint"):
+        group_of("frustum[s1]")
+
+
+def test_satisfied_and_group_margins():
+    m = {Constraint("frustum", "s1"): 0.0, Constraint("frustum", "s2"): -3.0, Constraint("occlusion", "s1"): 0.0,
+         Constraint("occlusion", "s2"): 1.0, Constraint("workspace"): 5.0}
+    sat = satisfied(m)
+    assert sat == {"frustum[s1]": True, "frustum[s2]": False, "occlusion[s1]": False, "occlusion[s2]": True,
+                   "workspace": True}
+    assert group_margins(m) == {"frustum": -3.0, "occlusion": 0.0, "workspace": 5.0}
+
+
+# ---------------------------------------------------------------------------- success rule
+FLAGS = (True, False, None)
+
+
+def test_succeeded_truth_table():
+    for in_c, free, rend, mode in itertools.product((True, False), FLAGS, FLAGS, CONFIRM_MODES):
+        expect = in_c and free is True and (mode == "analytic" or rend is True)
+        assert succeeded(in_c, free, rend, mode) is expect, (in_c, free, rend, mode)
+
+
+def test_succeeded_arrays_match_scalars():
+    rows = list(itertools.product((True, False), repeat=3))
+    a = np.array(rows, bool)
+    for mode in CONFIRM_MODES:
+        got = succeeded(a[:, 0], a[:, 1], a[:, 2], mode)
+        assert got.dtype == bool and got.tolist() == [succeeded(*r, mode) for r in rows]
+
+
+def test_check_confirm():
+    assert check_confirm("analytic") == "analytic"
+    with pytest.raises(ValueError, match="confirm must be one of"):
+        check_confirm("fast")
+
+
+def _outcome(margins, n_solutions=1, collision_free=True, render_ok=True, confirm="render"):
+    sols = np.zeros((n_solutions, 6))
+    return Outcome(np.eye(4), sols, np.zeros(6), np.eye(4), np.eye(4), margins, confirm, collision_free, None,
+                   render_ok)
+
+
+GOOD = {Constraint("frustum", "s1"): 10.0, Constraint("frustum", "s2"): 5.0, Constraint("incidence", "s1"): 2.0,
+        Constraint("occlusion", "s1"): np.inf, Constraint("workspace"): 50.0}
+
+
+def test_outcome_groups_and_flags():
+    o = _outcome(GOOD)
+    assert o.ik_ok and o.in_cspace and o.success and o.violated == []
+    assert list(o.groups) == [g for g in GROUPS if g in ("frustum", "incidence", "occlusion", "workspace")] + \
+        ["ik", "collision", "render"]
+    bad = _outcome({**GOOD, Constraint("frustum", "s2"): -1.0}, collision_free=None, render_ok=None)
+    assert not bad.in_cspace and not bad.success and bad.violated == ["frustum[s2]"]
+    assert bad.groups["frustum"] is False and bad.groups["incidence"] is True
+    assert bad.groups["collision"] is None and bad.groups["render"] is None
+    unreachable = _outcome(GOOD, n_solutions=0, collision_free=None, render_ok=None)
+    assert not unreachable.ik_ok and not unreachable.success and unreachable.groups["ik"] is False
+    info = outcome_info(bad)
+    assert info["violated"] == "frustum[s2]" and info["confirm"] == "render" and info["success"] is False
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        bad.confirm = "analytic"                     # frozen
+
+
+def test_analytic_confirm_ignores_rendering():
+    assert _outcome(GOOD, render_ok=None, confirm="analytic").success
+    assert not _outcome(GOOD, render_ok=None, confirm="render").success
+    assert not _outcome(GOOD, collision_free=False, render_ok=None, confirm="analytic").success
+
+
+# ---------------------------------------------------------------------------- reward
+def test_shaping_weight():
+    assert [shaping_weight(h) for h in (1, 20)] == [SHAPING, SHAPING]
+    assert shaping_weight(100) == pytest.approx(0.01) and shaping_weight(1000) == pytest.approx(0.001)
+    for h in (0, -1, 2.5, True):
+        with pytest.raises(ValueError, match="horizon"):
+            shaping_weight(h)
+
+
+def test_violations_hand_computed():
+    gm = {"frustum": np.array([-50.0, 20.0, -1e9]), "incidence": np.array([-5.0, 1.0, 0.0]),
+          "occlusion": np.array([np.inf, -np.inf, 3.0]), "ik": np.array([0.0, 0.0, 0.0])}   # ik: no scale, ignored
+    v = violations(gm, np.array([True, False, True]))
+    # frustum 50/100, incidence 5/10, occlusion +inf -> 0, reach 0
+    assert v[0] == pytest.approx((0.5 + 0.5 + 0.0 + 0.0) / 4)
+    assert v[1] == pytest.approx((0.0 + 0.0 + 1.0 + 1.0) / 4)
+    assert v[2] == pytest.approx((1.0 + 0.0 + 0.0 + 0.0) / 4)
+    assert set(SCALES) >= {"frustum", "incidence", "occlusion"}
+
+
+def test_reward_of_outcomes():
+    far = {k: -1e6 for k in GOOD}
+    assert reward(_outcome(GOOD), "sparse", 20) == SUCCESS_REWARD == reward(_outcome(GOOD), "dense", 1000)
+    fail = _outcome(far, n_solutions=0, collision_free=None, render_ok=None)
+    assert violation(fail) == 1.0
+    assert reward(fail, "sparse", 20) == -STEP_COST
+    for h in (1, 20, 100, 1000):
+        assert reward(fail, "dense", h) == pytest.approx(-STEP_COST - shaping_weight(h))
+    near = _outcome({**GOOD, Constraint("frustum", "s1"): -10.0}, collision_free=None, render_ok=None)
+    assert reward(near, "dense", 20) == pytest.approx(-STEP_COST - SHAPING * (0.1 + 0 + 0 + 0 + 0) / 5)
+    r = rewards(np.array([True, False, False]), np.array([0.3, 0.0, 1.0]), "dense", 20)
+    assert r.tolist() == pytest.approx([1.0, -STEP_COST, -STEP_COST - SHAPING])
+    with pytest.raises(ValueError, match="reward mode"):
+        reward(fail, "shaped", 20)
+
+
+# ---------------------------------------------------------------------------- through the env
+@pytest.mark.parametrize("horizon", [1, 20, 100, 1000])
+def test_success_out_pays_hovering_for_every_horizon(horizon):
+    """Measured: the worst failing reward seen over random actions, H - 1 times, then a success,
+    returns more than H times the best failing reward seen (which is <= -STEP_COST)."""
+    e = gym.make("CSpaceGym/ViewpointSearchDense-v0", horizon=horizon)
+    u = e.unwrapped
+    e.reset(seed=0)
+    rng = np.random.default_rng(0)
+    fails = []
+    for _ in range(60):
+        _, r, te, tr, info = e.step(rng.uniform(-1, 1, 6))
+        if not info["success"]:
+            fails.append(r)
+        if te or tr:
+            e.reset()
+    e.reset(seed=1)
+    _, win, te, _, info = e.step(u.sample_valid_action())
+    e.close()
+    assert te and info["success"] and win == SUCCESS_REWARD
+    assert max(fails) <= -STEP_COST and min(fails) < -STEP_COST - 0.25 * shaping_weight(horizon)
+    assert win + (horizon - 1) * min(fails) > horizon * max(fails)
+    if horizon >= 100:   # with the old constant weight the same measured violations break the bound
+        v_worst = (-STEP_COST - min(fails)) / shaping_weight(horizon)
+        assert win + (horizon - 1) * (-STEP_COST - SHAPING * v_worst) < -STEP_COST * horizon
+
+
+def test_fixed_reset_builds_each_check_once(monkeypatch):
+    built = []
+
+    class Counting(AnalyticCheck):
+        def __init__(self, scene, targets):
+            built.append(tuple(f.name for f in targets))
+            super().__init__(scene, targets)
+
+    monkeypatch.setattr(tasks, "AnalyticCheck", Counting)
+    e = gym.make("CSpaceGym/ViewpointSearch-v0")
+    seen = set()
+    for s in range(12):
+        e.reset(seed=s)
+        seen.add(e.unwrapped.task.key)
+        e.step(np.zeros(6))
+    e.close()
+    assert len(seen) >= 2 and len(built) == len(seen) == len(set(built))
+
+
+def test_confirm_modes_through_the_env():
+    er = gym.make("CSpaceGym/ViewpointSearch-v0")
+    ea = gym.make("CSpaceGym/ViewpointSearch-v0", confirm="analytic")
+    rng = np.random.default_rng(5)
+    for s in range(6):
+        er.reset(seed=s)
+        ea.reset(seed=s)
+        a = er.unwrapped.sample_valid_action(np.random.default_rng(s)) if s % 2 else rng.uniform(-1, 1, 6)
+        orr, rr, ter, _, ir = er.step(a)
+        oa, ra, tea, _, ia = ea.step(a)
+        assert ir["confirm"] == "render" and ia["confirm"] == "analytic" and ia["render_ok"] is None
+        assert ia["groups"]["render"] is None
+        assert ia["success"] == (ia["in_cspace"] and ia["collision_free"] is True)
+        assert ir["success"] == (ia["success"] and ir["render_ok"] is True)      # render adds a check only
+        assert ia["margins"] == ir["margins"] and np.array_equal(orr["sensor_pose"], oa["sensor_pose"])
+    er.close()
+    ea.close()
+    with pytest.raises(ValueError, match="confirm must be one of"):
+        gym.make("CSpaceGym/ViewpointSearch-v0", confirm="none")
+
+
+def test_evaluate_pose_matches_the_env_step():
+    e = gym.make("CSpaceGym/ViewpointSearchRandom-v0")
+    u = e.unwrapped
+    e.reset(seed=4)
+    a = u.sample_valid_action(np.random.default_rng(4))
+    q0 = u.cell.q.copy()
+    out = evaluate_pose(u.task, u.cell, u.renderer, u.task.action_map.pose(a), q0)
+    u.cell.place(q0)
+    _, r, te, _, info = e.step(a)
+    e.close()
+    assert out.success == te == info["success"] and r == reward(out, "sparse", 20)
+    assert out.margins == info["margins"] and out.groups == info["groups"]
+    assert np.allclose(out.reached, u.cell.reached_pose(out.joints))
+    assert out.ik_ok and np.allclose(out.checked, out.reached, atol=1e-9)
