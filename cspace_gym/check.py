@@ -87,6 +87,71 @@ def device_poses(sensor: Sensor, poses: ArrayLike, frame: str | None = None, dev
     return np.asarray(poses, float).reshape(-1, 4, 4) @ T_P_d
 
 
+class ViewMargins:
+    """The view margins (C1-C5) of a sensor for a set of features, precomputed once and
+    evaluated for batches of poses: the one implementation behind :func:`check_viewpoint` and
+    the env's analytic check (``envs.analytic.AnalyticCheck``).
+
+    For each device d with frustum halfspaces ``A y <= b`` (paper Eq. frustum, in d's lens
+    frame) and depth-limit halfspaces ``A2 y <= b2`` (C5), every surface point ``p`` is moved
+    into d's frame, ``y = R_d^T (p - o_d)``, and the margins are the smallest slacks:
+    ``frustum[d] = min(b - A y)``, ``depth[d] = min(b2 - A2 y)``, ``kinematic[d]`` the same
+    slacks minus the support of the kinematic error box ``|A R_ref_d^T| e`` (C4: the frustum
+    eroded by the Minkowski difference with the error box) and ``incidence[d] = max_incidence -
+    max angle`` (C2, degrees). Arguments as :func:`check_viewpoint`.
+    """
+
+    def __init__(self, sensor: Sensor, features: Feature | Sequence[Feature], *, frame: str | None = None,
+                 devices: Sequence[str] | None = None, accuracy: bool = True,
+                 kinematic_error: ArrayLike | None = None, incidence: bool = True):
+        feats = [features] if isinstance(features, Feature) else list(features)
+        self.points = np.vstack([f.surface_points for f in feats])                 # (k, 3)
+        self.normals = np.array([f.normal for f in feats])                           # (F, 3)
+        self.devices = sensor.device_names if devices is None else list(devices)
+        frame = sensor.reference if frame is None else frame
+        T_P_ref = invert(sensor.frame_offset(frame))
+        e = None if kinematic_error is None else np.asarray(kinematic_error, float)
+        self._dev = []
+        for name in self.devices:
+            dev = sensor.device(name)
+            A, b = dev.frustum.halfspaces
+            A2, b2 = dev.accuracy_halfspaces() if accuracy else (np.zeros((0, 3)), np.zeros(0))
+            T_rd = sensor.device_in_reference(name)
+            support = None
+            if e is not None:
+                allA = np.vstack([A, A2]) if len(A2) else A
+                support = np.abs(allA @ T_rd[:3, :3].T) @ e
+            max_inc = dev.max_incidence if incidence else None
+            self._dev.append((name, T_P_ref @ T_rd, A, b, A2, b2, support, max_inc))
+
+    def evaluate(self, poses: ArrayLike) -> tuple[dict[Constraint, FloatArray], FloatArray]:
+        """Margins {key: (n,)} of (n, 4, 4) positioning-frame poses, and the device lens origins
+        (n, D, 3) (world, mm) in the order of :attr:`devices`."""
+        P = np.asarray(poses, float).reshape(-1, 4, 4)
+        m: dict[Constraint, FloatArray] = {}
+        origins = []
+        for name, T_pd, A, b, A2, b2, support, max_inc in self._dev:
+            T = P @ T_pd
+            R, o = T[:, :3, :3], T[:, :3, 3]
+            origins.append(o)
+            y = np.matmul(self.points[None] - o[:, None], R)                  # (n, k, 3) device frame
+            slack = b - y @ A.T                                                 # (n, k, f)
+            m[Constraint("frustum", name)] = slack.min(axis=(1, 2))
+            slack2 = b2 - y @ A2.T if len(A2) else None
+            if slack2 is not None:
+                m[Constraint("depth", name)] = slack2.min(axis=(1, 2))
+            if support is not None:
+                both = (np.concatenate([slack, slack2], axis=-1) if slack2 is not None else slack) - support
+                m[Constraint("kinematic", name)] = both.min(axis=(1, 2))
+            if max_inc is not None:
+                ang = incidence_angle(self.normals[None], R[:, None, :, 2])     # (n, F)
+                m[Constraint("incidence", name)] = max_inc - ang.max(axis=1)
+        return m, np.stack(origins, 1) if origins else np.zeros((len(P), 0, 3))
+
+    def __call__(self, poses: ArrayLike) -> dict[Constraint, FloatArray]:
+        return self.evaluate(poses)[0]
+
+
 def check_viewpoint(sensor: Sensor, features: Feature | Sequence[Feature], poses: ArrayLike, *,
                     frame: str | None = None, devices: Sequence[str] | None = None, accuracy: bool = True,
                     kinematic_error: ArrayLike | None = None, incidence: bool = True,
@@ -107,32 +172,10 @@ def check_viewpoint(sensor: Sensor, features: Feature | Sequence[Feature], poses
         surface_tolerance: see :mod:`cspace_gym.spaces.occlusion`.
     """
     feats = [features] if isinstance(features, Feature) else list(features)
-    pts = np.vstack([f.surface_points for f in feats])
     devices = sensor.device_names if devices is None else list(devices)
     P = np.asarray(poses, float).reshape(-1, 4, 4)
-    out = ViewpointCheck()
-    for name in devices:
-        dev = sensor.device(name)
-        T = device_poses(sensor, P, frame, name)
-        R, o = T[:, :3, :3], T[:, :3, 3]
-        y = np.einsum("nji,nkj->nki", R, pts[None] - o[:, None])          # (n, k, 3) device frame
-        A, b = dev.frustum.halfspaces
-        slack = b - y @ A.T                                                 # (n, k, f)
-        out.margins[Constraint("frustum", name)] = slack.min(axis=(1, 2))
-        A2, b2 = dev.accuracy_halfspaces()
-        slack2 = b2 - y @ A2.T if accuracy and len(A2) else np.zeros(slack.shape[:2] + (0,))
-        if slack2.shape[-1]:
-            out.margins[Constraint("depth", name)] = slack2.min(axis=(1, 2))
-        if kinematic_error is not None:
-            e = np.asarray(kinematic_error, float)
-            R_ref_d = sensor.device_in_reference(name)[:3, :3]
-            allA = np.vstack([A, A2]) if slack2.shape[-1] else A
-            support = np.abs(allA @ R_ref_d.T) @ e
-            both = np.concatenate([slack, slack2], axis=-1) - support
-            out.margins[Constraint("kinematic", name)] = both.min(axis=(1, 2))
-        if incidence and dev.max_incidence is not None:
-            ang = np.stack([incidence_angle(f.normal, R[:, :, 2]) for f in feats], 1)   # (n, features)
-            out.margins[Constraint("incidence", name)] = dev.max_incidence - ang.max(axis=1)
+    out = ViewpointCheck(ViewMargins(sensor, feats, frame=frame, devices=devices, accuracy=accuracy,
+                                     kinematic_error=kinematic_error, incidence=incidence)(P))
     if bodies is not None:
         from .spaces.occlusion import line_of_sight_clear
 

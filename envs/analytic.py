@@ -4,7 +4,8 @@ Constraint keys (:class:`Constraint`: ``group`` and ``device``, displayed ``"gro
 margins (>= 0 satisfied; mm unless noted):
 
 ``frustum[d]``, ``depth[d]``, ``kinematic[d]``, ``incidence[d]`` (deg)
-    :func:`cspace_gym.check.check_viewpoint` (C1/C3, C5, C4, C2) for every device d;
+    :class:`cspace_gym.check.ViewMargins` (C1/C3, C5, C4, C2) for every device d: the same
+    code as :func:`cspace_gym.check.check_viewpoint`, with the sensor's kinematic error;
 ``occlusion[d]``
     :class:`cspace_gym.spaces.occlusion_check.OcclusionTest` over the object body and the
     occluders (C6, exact; strictly positive when clear);
@@ -19,8 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cspace_gym.check import Constraint
-from cspace_gym.transforms import incidence_angle
+from cspace_gym.check import Constraint, ViewMargins
 from cspace_gym.spaces.occlusion_check import OcclusionTest
 from cspace_gym.spaces.workspace import ShellRegion, workspace_regions
 
@@ -53,42 +53,9 @@ class AnalyticCheck:
         self._shell = None
         if self.robot is not None and self.robot.workspace[0] == "shell":
             self._shell = ShellRegion.from_robot(self.robot)
-        self.points = np.vstack([f.surface_points for f in self.targets])
-        self.normals = np.array([f.normal for f in self.targets])
         self.kin = self.sensor.kinematic_error
-        self._dev = []
-        for name in self.sensor.device_names:
-            dev = self.sensor.device(name)
-            A, b = dev.frustum.halfspaces
-            A2, b2 = dev.accuracy_halfspaces()
-            T_rd = self.sensor.device_in_reference(name)
-            sup = None
-            if self.kin is not None:
-                allA = np.vstack([A, A2]) if len(A2) else A
-                sup = np.abs(allA @ T_rd[:3, :3].T) @ np.asarray(self.kin, float)
-            self._dev.append((name, A, b, A2, b2, T_rd, sup, dev.max_incidence))
-
-    def _view_margins(self, P: np.ndarray) -> tuple[dict, np.ndarray]:
-        """Same margins as :func:`cspace_gym.check.check_viewpoint` (tested), vectorised over
-        devices; also returns the device origins (n, D, 3)."""
-        m, origins = {}, []
-        for name, A, b, A2, b2, T_rd, sup, max_inc in self._dev:
-            T = P @ T_rd
-            R, o = T[:, :3, :3], T[:, :3, 3]
-            origins.append(o)
-            y = np.matmul(self.points[None] - o[:, None], R)          # device-frame points (n, k, 3)
-            slack = b - y @ A.T
-            m[Constraint("frustum", name)] = slack.min(axis=(1, 2))
-            slack2 = b2 - y @ A2.T if len(A2) else None
-            if slack2 is not None:
-                m[Constraint("depth", name)] = slack2.min(axis=(1, 2))
-            if sup is not None:
-                both = (np.concatenate([slack, slack2], axis=-1) if slack2 is not None else slack) - sup
-                m[Constraint("kinematic", name)] = both.min(axis=(1, 2))
-            if max_inc is not None:
-                ang = incidence_angle(self.normals[None], R[:, None, :, 2])
-                m[Constraint("incidence", name)] = max_inc - ang.max(axis=1)
-        return m, np.stack(origins, 1)
+        self.view = ViewMargins(self.sensor, self.targets, kinematic_error=self.kin)
+        self.points, self.normals = self.view.points, self.view.normals      # (k, 3), (F, 3)
 
     def _workspace(self, P: np.ndarray) -> np.ndarray | None:
         if self.robot is None:
@@ -100,7 +67,7 @@ class AnalyticCheck:
     def margins(self, poses: np.ndarray) -> dict[Constraint, np.ndarray]:
         """Per-constraint margins of (n, 4, 4) poses (exact occlusion margins: use for few poses)."""
         P = np.asarray(poses, float).reshape(-1, 4, 4)
-        m, origins = self._view_margins(P)
+        m, origins = self.view.evaluate(P)
         n, D = origins.shape[:2]
         seg = self.occlusion.segment_margins(origins.reshape(-1, 3))
         occ = seg.min(axis=1) if seg.shape[1] else np.full(n * D, np.inf)
@@ -117,7 +84,7 @@ class AnalyticCheck:
     def ok(self, poses: np.ndarray) -> np.ndarray:
         """(n,) membership, fast (Cyrus-Beck occlusion, no margins): for many poses."""
         P = np.asarray(poses, float).reshape(-1, 4, 4)
-        m, _ = self._view_margins(P)
+        m, _ = self.view.evaluate(P)
         ok = np.logical_and.reduce([v >= 0 for v in m.values()]) if m else np.ones(len(P), bool)
         w = self._workspace(P)
         if w is not None:
