@@ -28,8 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from cspace_gym.integrate import integrate
 from envs.analytic import group_of
+from envs.oracle import convex_part, poses_at
 
 from .base import Agent, register
 
@@ -195,52 +195,36 @@ class OracleCenterAgent(Agent):
                 "n_refine": self.n_refine}
 
     def _candidates(self, task, rng):
-        amap, sc = task.action_map, task.scene
-        box = amap.position_box()
+        amap = task.action_map
         orients = np.zeros((self.n_orientations, 6))
         orients[1:] = amap.sample(self.n_orientations - 1, rng)
         orients[:, :3] = 0.0
         out = []
         for a in orients:
             R = amap.rotations(a[None])
-            res = integrate(sc.sensor, list(task.targets), R, bodies=(), robot=None, occlusion=None,
-                            volumes=False)
-            if res.is_empty:
+            part = convex_part(task, R)
+            if part is None:
                 continue
-            S = res.space()
-            P = S.convex.intersect(box)
+            S, P = part
             c, r = P.chebyshev
             if not r > 0:
                 continue
             pts = [c]
-            if not task.check.ok(self._pose(R[0], c)[None])[0]:
+            if not task.check.ok(poses_at(R[0], c))[0]:
                 from dataclasses import replace
 
                 Sb = replace(S, convex=P)
                 sample = Sb.sample(self.n_samples, rng)
-                poses = self._poses(R[0], sample)
-                ok = task.check.ok(poses)
+                ok = task.check.ok(poses_at(R[0], sample))
                 sample = sample[ok]
                 if len(sample):
                     fac = np.minimum(S.margin(sample), P.slack(sample))
                     pts = list(sample[np.argsort(-fac)[: self.n_refine]])
             for p in pts:
                 ub = float(min(P.slack(p[None])[0], S.margin(p[None])[0]))    # facet distance >= margin
-                out.append((ub, r, self._pose(R[0], p)))
+                out.append((ub, r, poses_at(R[0], p)[0]))
         out.sort(key=lambda x: -x[0])
         return out
-
-    @staticmethod
-    def _pose(R, p):
-        T = np.eye(4)
-        T[:3, :3], T[:3, 3] = R, p
-        return T
-
-    @staticmethod
-    def _poses(R, P):
-        T = np.broadcast_to(np.eye(4), (len(P), 4, 4)).copy()
-        T[:, :3, :3], T[:, :3, 3] = R, P
-        return T
 
     def solve(self) -> dict:
         task = env_task(self.env)

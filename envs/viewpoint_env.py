@@ -5,9 +5,8 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from cspace_gym.integrate import integrate
-
 from .cell import Cell
+from .oracle import sample_valid_action
 from .observation import (depth_vector, observation_space, outcome_vectors, sensor_vector, task_part)
 from .outcome import check_confirm, evaluate_pose, outcome_info
 from .render import RenderCheck
@@ -19,8 +18,6 @@ __all__ = ["ViewpointSearchEnv", "STEP_COST", "SHAPING"]
 
 DELTA_SCALE = 0.25
 MAX_TASK_DRAWS = 100
-ORACLE_ORIENTATIONS = 30
-ORACLE_POSITIONS = 16
 
 
 class ViewpointSearchEnv(gym.Env):
@@ -265,35 +262,13 @@ class ViewpointSearchEnv(gym.Env):
         """An action whose pose is drawn from the joint C-space (uniform in the convex part of
         C1-C5/C7 inside the action region for an orientation drawn from the action
         distribution, rejecting occlusion (C6) and workspace (C8) by the exact analytic check),
-        reachable collision-free by analytic IK; ``None`` when the task has no solution.
+        reachable collision-free by analytic IK; ``None`` when the task has no solution
+        (:func:`envs.oracle.sample_valid_action`).
         ``rng`` defaults to a generator seeded at reset (the env's ``np_random`` is untouched)."""
         if self.task is None:
             raise RuntimeError("call reset() before sample_valid_action()")
         rng = self._oracle_rng if rng is None else rng
-        task = self.task
-        amap, sensor = task.action_map, task.scene.sensor
-        box = amap.position_box()
-        for _ in range(ORACLE_ORIENTATIONS):
-            a = amap.sample(1, rng)
-            R = amap.rotations(a)
-            res = integrate(sensor, list(task.targets), R, bodies=(), robot=None, occlusion=None, volumes=False)
-            if res.is_empty:
-                continue
-            P = res.space().convex.intersect(box)
-            if P.is_empty:
-                continue
-            pos = P.sample(ORACLE_POSITIONS, rng)
-            T = np.broadcast_to(np.eye(4), (len(pos), 4, 4)).copy()
-            T[:, :3, :3], T[:, :3, 3] = R[0], pos
-            for Ti in T[task.check.ok(T)]:
-                if self._reachable(Ti):
-                    act = amap.action(Ti)
-                    if act is not None:
-                        return act
-        valid = task.stats.get("valid_actions", np.zeros((0, 6)))
-        if len(valid):
-            return valid[int(rng.integers(len(valid)))].astype(np.float32)
-        return None
+        return sample_valid_action(self.task, self._reachable, rng)
 
     # ------------------------------------------------------------------ render / lifecycle
     def render(self):
