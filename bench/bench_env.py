@@ -1,4 +1,4 @@
-"""Benchmark of the env (issue 5): steps/s for analytically rejected actions (goal >= 1000),
+"""Benchmark of the env: steps/s for analytically rejected actions (goal >= 1000),
 render-checked actions and a 50/50 mix; RSS of one env; task-family figures (textbook viewpoint
 blocked share, random_success_probability and reachable share per id, oracle one-step success).
 Every rate is also given as a ratio to a reference workload timed in the same run (numpy: 200

@@ -1,4 +1,4 @@
-"""Learning benchmark of issue 6 (not a test).
+"""Learning benchmark (not a test).
 
 Trains PPO and/or SAC on ``CSpaceGym/ViewpointSearchRandom-v0`` (default 200 000 steps each),
 then evaluates the learned policies with CEM, the oracle and the normal-offset heuristic on 200

@@ -1,6 +1,6 @@
 """``CSpace``: a Feature-Based Constrained Space of positions for one positioning frame.
 
-Representation (see ``../shared/design/architecture.md``): a convex part in halfspace form
+Representation (README, "How the C-spaces are computed"): a convex part in halfspace form
 minus a union of convex "holes" (occlusion shadows, the inside of a workspace shell), each a
 :class:`~cspace_gym.polytope.Polytope`. Membership is a few matrix products, sampling is
 uniform in the convex part by tetrahedral decomposition with rejection of the holes, and

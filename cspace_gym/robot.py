@@ -10,7 +10,7 @@ frame in the robot's ``tool0`` frame) and which workspace model C8 uses:
   (see :mod:`cspace_gym.spaces.workspace`).
 
 Kinematic constants of the FANUC M-20iA are those of the ROS-Industrial ``fanuc_m20ia_support``
-package (``/work/shared/reference/fanuc_m20ia.md``): the ortho-parallel (OPW) geometry, the joint
+package (``docs/fanuc_m20ia.md``): the ortho-parallel (OPW) geometry, the joint
 offsets and sign corrections between OPW and URDF angles, and the URDF joint limits. Pure
 numpy: this module imports neither pybullet nor ``envs``.
 

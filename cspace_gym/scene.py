@@ -1,5 +1,5 @@
 """Scene files: the user's description of a cell (sensor, object, features, occluders, robot,
-orientation) in YAML, millimetres and degrees. The key names are the contract of issue 3
+orientation) in YAML, millimetres and degrees. The key names are a contract
 (keys may be added, never renamed); see ``cspace_gym/scenes/academic.yaml`` for a commented example.
 
 Frames. The world frame is the robot base frame (z up). ``object.xyz/euler_zyx`` place the object

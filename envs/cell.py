@@ -60,7 +60,7 @@ from pathlib import Path
 import numpy as np
 
 from envs import fanuc
-from envs.sim import Simulator, pose_to_pos_quat
+from envs.sim import Simulator
 
 URDF = Path(__file__).resolve().parent / "assets" / "fanuc_m20ia.urdf"
 
@@ -201,10 +201,8 @@ class Cell:
         self.sim.set_joint_angles(ROBOT, q)
         self.q = q.copy()
         T_ref = self.reached_pose()
-        cli = self.sim.client  # Simulator has no set-pose method for existing bodies (see report)
         for name, (T_part, _) in self._sensor_parts.items():
-            pos, quat = pose_to_pos_quat(T_ref @ T_part)
-            cli.resetBasePositionAndOrientation(self.sim.body_id(name), pos, quat)
+            self.sim.set_body_pose(name, T_ref @ T_part)
 
     def reached_pose(self) -> np.ndarray:
         """World pose (4x4, mm) of the reference device from the FK of the current joints."""

@@ -1,7 +1,7 @@
 """FANUC M-20iA kinematics in pure numpy (no pybullet).
 
 Forward kinematics follows the serial URDF ``envs/assets/fanuc_m20ia.urdf`` (ROS-Industrial
-``fanuc_m20ia_support`` joint data, see ``/work/shared/reference/fanuc_m20ia.md``). Inverse
+``fanuc_m20ia_support`` joint data, see ``docs/fanuc_m20ia.md``). Inverse
 kinematics is the closed-form solution for ortho-parallel manipulators with a spherical wrist of
 
     M. Brandstoetter, A. Angerer, M. Hofbaur, "An analytical solution of the inverse kinematics

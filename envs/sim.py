@@ -263,6 +263,11 @@ class Simulator:
         for j, val in zip(joints, np.radians(q)):
             self._p.resetJointState(uid, j, float(val))
 
+    def set_body_pose(self, name: str, pose_mm) -> None:
+        """Move a body's base to ``pose_mm`` (4x4, mm); exact, no dynamics is stepped."""
+        pos, quat = pose_to_pos_quat(pose_mm)
+        self._p.resetBasePositionAndOrientation(self._bodies[name], pos, quat)
+
     def joint_angles(self, name: str) -> np.ndarray:
         uid = self._bodies[name]
         return np.degrees([self._p.getJointState(uid, j)[0] for j in self._joints[name]])
@@ -353,7 +358,7 @@ class Simulator:
     # ------------------------------------------------------------------ rendering
     def render(self, camera_pose_mm, projection: Projection, width: int, height: int,
                link_segmentation: bool = False):
-        """Render with TinyRenderer (shadow=0 passed explicitly, see pitfalls.md).
+        """Render with TinyRenderer (shadow=0 passed explicitly, see docs/pybullet_notes.md).
 
         Args:
             camera_pose_mm: 4x4 pose of the camera in the world (mm), OpenCV-like axes: +z is
@@ -372,7 +377,7 @@ class Simulator:
             Row 0 is the top of the image.
 
         Keep the camera origin off robot link frames: TinyRenderer can hang there
-        (bullet3 #2297, pitfalls.md).
+        (bullet3 #2297, docs/pybullet_notes.md).
         """
         flags = pybullet.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX if link_segmentation else 0
         _, _, rgba, depth, seg = self._p.getCameraImage(

@@ -1,4 +1,4 @@
-"""Agents, training and evaluation against the C-space ground truth (issue 6).
+"""Agents, training and evaluation against the C-space ground truth.
 
 Default run: a few minutes; ``-m slow`` adds the 2000-episode random-agent check."""
 from __future__ import annotations

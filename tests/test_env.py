@@ -1,4 +1,4 @@
-"""The Gymnasium env (issue 5): API conformance, determinism, oracle, constraints, vectorisation."""
+"""The Gymnasium env: API conformance, determinism, oracle, constraints, vectorisation."""
 import os
 import pickle
 import subprocess
