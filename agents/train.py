@@ -24,8 +24,17 @@ Output directory
     the ``tensorboard`` package is installed), ``eval.csv``, ``checkpoints/last.zip`` (+
     ``last_replay_buffer.pkl`` for SAC) and ``checkpoints/state.json``, every file written to a
     temporary name and then ``os.replace``-d (atomic on POSIX), ``final_model.zip`` and
-    ``config.json`` (every argument, the seeds, versions, wall time and the last evaluation).
-    ``--resume`` loads ``checkpoints/last.zip`` and trains up to ``--steps`` in total.
+    ``config.json`` (every argument, the hyperparameters the model trains with, the seeds,
+    versions, wall time and the last evaluation).
+    ``--resume`` loads ``checkpoints/last.zip`` and trains up to ``--steps`` in total. The
+    settings that define the task or live in the saved model (algorithm, env, horizon and the
+    algorithm's hyperparameters: the fields marked ``fixed`` in :class:`TrainConfig`) must equal
+    the checkpoint's; anything else (steps, seeds, evaluation, envs, threads) may change.
+
+Options
+    One per :class:`TrainConfig` field, with its type, default, choices and help text. Settings
+    are used as given or rejected with one error (e.g. a PPO ``--batch-size`` below 2 or above a
+    rollout), never silently changed.
 """
 from __future__ import annotations
 
@@ -36,7 +45,8 @@ import json
 import os
 import platform
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import MISSING, asdict, dataclass, field, fields
+from typing import get_type_hints
 
 import numpy as np
 
@@ -45,46 +55,109 @@ from .evaluate import TEST_SEED_BASE, VALIDATION_SEED_BASE, wilson
 ALGOS = ("ppo", "sac")
 
 
+def _setting(default=MISSING, help: str = "", *, choices: tuple | None = None, fixed: bool = False,
+             cli: str | None = None):
+    """A :class:`TrainConfig` field. ``help`` is its ``--option`` help text; ``fixed``: a resumed run
+    must use the checkpoint's value (the setting defines the task or lives in the saved model);
+    ``cli``: the option name when it is not ``--field-name``."""
+    meta = {"help": help, "choices": choices, "fixed": fixed, "cli": cli}
+    if isinstance(default, tuple):
+        return field(default_factory=lambda: default, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
 @dataclass
 class TrainConfig:
-    """Every setting of a training run (saved as ``config.json``)."""
+    """Every setting of a training run (saved as ``config.json``). The ``train`` command's options
+    and the resume check are derived from these fields (:func:`add_train`, :func:`resume_mismatch`)."""
 
-    algo: str
-    env: str
-    steps: int
-    out: str
-    seed: int = 0
-    n_envs: int = 2
-    vec: str = "auto"                 # auto | subproc | dummy
-    eval_every: int = 10_000
-    eval_episodes: int = 50
-    checkpoint_every: int = 10_000
-    learning_rate: float = 3e-4
-    gamma: float = 0.99
-    batch_size: int = 64              # PPO minibatch / SAC batch
-    n_steps: int = 256                # PPO rollout length per env
-    n_epochs: int = 10                # PPO epochs per rollout
-    ent_coef: float = 0.0             # PPO entropy bonus
-    buffer_size: int = 200_000        # SAC replay buffer (capped at --steps)
-    learning_starts: int = 1_000      # SAC
-    net_arch: tuple = (256, 256)
-    device: str = "cpu"
-    torch_threads: int = 1            # torch intra-op threads (see module doc)
-    horizon: int = 20                 # env steps per episode (training and periodic evaluation)
+    algo: str = _setting(help="algorithm", choices=ALGOS, fixed=True)
+    env: str = _setting(help="env id, e.g. CSpaceGym/ViewpointSearchRandom-v0", fixed=True)
+    steps: int = _setting(help="total env steps (over all envs; with --resume: the new total)")
+    out: str = _setting(help="output directory")
+    seed: int = _setting(0, "seed (< 1000; training seeds 1000 * seed + 100 * resumes + env index)")
+    n_envs: int = _setting(2, "env copies (a SubprocVecEnv when > 1 unless --vec dummy)")
+    vec: str = _setting("auto", "vector env kind", choices=("auto", "subproc", "dummy"))
+    eval_every: int = _setting(10_000, "env steps between periodic evaluations")
+    eval_episodes: int = _setting(50, "episodes per periodic evaluation (fixed validation seeds)")
+    checkpoint_every: int = _setting(10_000, "env steps between checkpoints")
+    learning_rate: float = _setting(3e-4, "optimiser step size", fixed=True)
+    gamma: float = _setting(0.99, "discount (0 for --horizon 1: a one-shot placement is a bandit)", fixed=True)
+    batch_size: int = _setting(64, "PPO minibatch / SAC batch size", fixed=True)
+    n_steps: int = _setting(256, "PPO rollout length per env", fixed=True)
+    n_epochs: int = _setting(10, "PPO epochs per rollout", fixed=True)
+    ent_coef: float = _setting(0.0, "PPO entropy bonus", fixed=True)
+    buffer_size: int = _setting(200_000, "SAC replay buffer size (capped at max(--steps, 1000))", fixed=True)
+    learning_starts: int = _setting(1_000, "SAC: env steps before the first update", fixed=True)
+    net_arch: tuple = _setting((256, 256), "hidden layer sizes of the policy and value networks", fixed=True)
+    device: str = _setting("cpu", "torch device")
+    torch_threads: int = _setting(1, "torch intra-op threads (the BLAS libraries get 1)")
+    horizon: int = _setting(20, "env steps per episode (1: learn to place the sensor in one shot)", fixed=True)
 
     def validate(self) -> None:
-        if self.algo not in ALGOS:
-            raise ValueError(f"--algo must be one of {ALGOS}, got {self.algo!r}")
+        for f in fields(self):
+            choices = f.metadata.get("choices")
+            if choices and getattr(self, f.name) not in choices:
+                raise ValueError(f"{_option(f)} must be one of {choices}, got {getattr(self, f.name)!r}")
         if self.steps < 1 or self.n_envs < 1 or self.n_envs > 100:
             raise ValueError("--steps >= 1 and 1 <= --n-envs <= 100 required")
         if not 0 <= self.seed < 1000:
             raise ValueError("--seed must be in [0, 1000) (training seeds stay below the held-out ranges)")
-        if self.vec not in ("auto", "subproc", "dummy"):
-            raise ValueError("--vec must be auto, subproc or dummy")
         if self.horizon < 1:
             raise ValueError(f"--horizon must be >= 1 (env steps per episode), got {self.horizon}")
         if self.eval_every < 1 or self.eval_episodes < 1 or self.checkpoint_every < 1:
             raise ValueError("--eval-every, --eval-episodes and --checkpoint-every must be >= 1")
+        if not self.net_arch or any(int(n) < 1 for n in self.net_arch):
+            raise ValueError(f"--net-arch needs at least one layer size >= 1, got {list(self.net_arch)}")
+        # PPO normalises advantages per minibatch, so it needs two samples (stable-baselines3 asserts it);
+        # SAC samples its batch from the replay buffer: any size >= 1 is used as given.
+        lo = 2 if self.algo == "ppo" else 1
+        if self.batch_size < lo:
+            raise ValueError(f"--batch-size must be >= {lo} for {self.algo}, got {self.batch_size}")
+        if self.algo == "ppo" and self.batch_size > self.n_steps * self.n_envs:
+            raise ValueError(f"--batch-size {self.batch_size} is larger than a PPO rollout "
+                             f"(--n-steps {self.n_steps} x --n-envs {self.n_envs} = {self.n_steps * self.n_envs})")
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> "TrainConfig":
+        """The config of parsed ``train`` options (every field, see :func:`add_train`)."""
+        return cls(**{f.name: _from_cli(f, getattr(args, f.name)) for f in fields(cls)})
+
+
+def _option(f) -> str:
+    return f.metadata.get("cli") or "--" + f.name.replace("_", "-")
+
+
+def _from_cli(f, value):
+    return tuple(value) if isinstance(value, list) else value
+
+
+def fixed_settings(cfg: TrainConfig) -> dict:
+    """The settings a resumed run must share with its checkpoint (fields marked ``fixed``)."""
+    return {f.name: _jsonable(getattr(cfg, f.name)) for f in fields(cfg) if f.metadata.get("fixed")}
+
+
+def resume_mismatch(cfg: TrainConfig, saved: dict) -> list[str]:
+    """``--option: checkpoint value != requested value`` for every fixed setting that differs from
+    the checkpoint's ``state.json`` (a key the checkpoint lacks was written with the field's default)."""
+    out = []
+    for f in fields(cfg):
+        if f.metadata.get("fixed"):
+            want = _jsonable(getattr(cfg, f.name))
+            have = _jsonable(saved[f.name]) if f.name in saved else _jsonable(_default(f))
+            if have != want:
+                out.append(f"{_option(f)}: checkpoint {have!r}, requested {want!r}")
+    return out
+
+
+def _default(f):
+    if f.default is not MISSING:
+        return f.default
+    return f.default_factory() if f.default_factory is not MISSING else None
+
+
+def _jsonable(v):
+    return list(v) if isinstance(v, tuple) else v
 
 
 # ---------------------------------------------------------------------------- envs
@@ -227,18 +300,43 @@ def checkpoint(model, cfg: TrainConfig, out: str, state: dict) -> None:
 
 
 # ---------------------------------------------------------------------------- train
-def build_model(cfg: TrainConfig, venv, out: str):
+def build_model(cfg: TrainConfig, venv):
+    """A new PPO or SAC model with the config's settings, used as given (:meth:`TrainConfig.validate`
+    rejects what stable-baselines3 would not accept); SAC's buffer is capped at max(steps, 1000)."""
     import stable_baselines3 as sb3
 
-    policy_kwargs = {"net_arch": list(cfg.net_arch)}
+    policy_kwargs = {"net_arch": [int(n) for n in cfg.net_arch]}
     if cfg.algo == "ppo":
         return sb3.PPO("MultiInputPolicy", venv, learning_rate=cfg.learning_rate, n_steps=cfg.n_steps,
                        batch_size=cfg.batch_size, n_epochs=cfg.n_epochs, gamma=cfg.gamma, ent_coef=cfg.ent_coef,
                        policy_kwargs=policy_kwargs, seed=cfg.seed, device=cfg.device, verbose=0)
     return sb3.SAC("MultiInputPolicy", venv, learning_rate=cfg.learning_rate,
                    buffer_size=min(cfg.buffer_size, max(cfg.steps, 1000)), learning_starts=cfg.learning_starts,
-                   batch_size=max(cfg.batch_size, 64), gamma=cfg.gamma, policy_kwargs=policy_kwargs, seed=cfg.seed,
+                   batch_size=cfg.batch_size, gamma=cfg.gamma, policy_kwargs=policy_kwargs, seed=cfg.seed,
                    device=cfg.device, verbose=0)
+
+
+def model_settings(model) -> dict:
+    """The hyperparameters the model actually trains with (recorded next to the requested config)."""
+    names = ("learning_rate", "gamma", "batch_size", "n_steps", "n_epochs", "ent_coef", "buffer_size",
+             "learning_starts")
+    return {n: getattr(model, n) for n in names if isinstance(getattr(model, n, None), (int, float))}
+
+
+def make_logger(out: str, tensorboard: bool | None = None):
+    """stable-baselines3 logger: ``progress.csv`` in ``out`` and, when ``tensorboard`` (default: the
+    ``tensorboard`` package is importable), TensorBoard event files in ``out/tb``."""
+    from stable_baselines3.common.logger import Logger, make_output_format
+
+    if tensorboard is None:
+        import importlib.util
+
+        tensorboard = importlib.util.find_spec("tensorboard") is not None
+    os.makedirs(out, exist_ok=True)
+    formats = [make_output_format("csv", out)]
+    if tensorboard:
+        formats.append(make_output_format("tensorboard", os.path.join(out, "tb")))
+    return Logger(folder=out, output_formats=formats)
 
 
 def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
@@ -246,8 +344,6 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     import gymnasium as gym
     import stable_baselines3 as sb3
     import torch
-    from stable_baselines3.common.logger import configure
-
     import envs  # noqa: F401
 
     from .base import limit_blas_threads
@@ -267,12 +363,13 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
             raise ValueError(f"--resume: no checkpoint at {last}")
         with open(os.path.join(ck, "state.json")) as fh:
             prev = json.load(fh)
-        if (prev.get("algo"), prev.get("env"), prev.get("horizon", 20)) != (cfg.algo, cfg.env, cfg.horizon):
-            raise ValueError(f"--resume: checkpoint is {prev.get('algo')} on {prev.get('env')} with horizon "
-                             f"{prev.get('horizon', 20)}, not {cfg.algo} on {cfg.env} with horizon {cfg.horizon}")
+        diff = resume_mismatch(cfg, prev)
+        if diff:
+            raise ValueError(f"--resume: the checkpoint at {last} was trained with other settings ("
+                             + "; ".join(diff) + "): resume with the checkpoint's values or train anew")
         state.update(prev)
         state["resume_count"] = int(prev.get("resume_count", 0)) + 1
-    state.update(algo=cfg.algo, env=cfg.env, horizon=cfg.horizon)
+    state.update(fixed_settings(cfg))
     venv = make_vec(cfg, state["resume_count"])
     eval_env = gym.make(cfg.env, horizon=cfg.horizon)
     try:
@@ -285,16 +382,9 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
             done = int(model.num_timesteps)
         else:
             torch.manual_seed(cfg.seed)
-            model = build_model(cfg, venv, out)
+            model = build_model(cfg, venv)
             done = 0
-        fmts = ["csv"]
-        try:
-            import tensorboard  # noqa: F401
-
-            fmts.append("tensorboard")
-        except ImportError:
-            pass
-        model.set_logger(configure(out if "tensorboard" not in fmts else out, fmts))
+        model.set_logger(make_logger(out))
         state["t0"] = time.perf_counter()
         remaining = max(cfg.steps - done, 0)
         cb = _callback(cfg, out, eval_env, state, progress)
@@ -304,7 +394,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         final_eval = evaluate_policy(model, eval_env, cfg.eval_episodes)
         wall = state["wall_s"] + time.perf_counter() - state["t0"]
         save_model_atomic(model, os.path.join(out, "final_model.zip"))
-        conf = {"config": asdict(cfg), "timesteps": int(model.num_timesteps), "wall_s": wall,
+        conf = {"config": asdict(cfg), "model_settings": model_settings(model), "timesteps": int(model.num_timesteps), "wall_s": wall,
                 "resume_count": state["resume_count"],
                 "train_seeds": {"first_reset": [train_seed(cfg.seed, r) for r in range(state["resume_count"] + 1)],
                                 "n_envs": cfg.n_envs},
@@ -322,44 +412,34 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
 
 # ---------------------------------------------------------------------------- CLI
 def add_train(subparsers) -> argparse.ArgumentParser:
-    d = TrainConfig("ppo", "", 1, "")
+    """The ``train`` subcommand: one ``--option`` per :class:`TrainConfig` field (help, default,
+    choices and type from the field), plus ``--resume`` and ``--no-progress``."""
     p = subparsers.add_parser("train", help="train PPO or SAC (stable-baselines3) on a viewpoint env",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--algo", choices=ALGOS, required=True)
-    p.add_argument("--env", required=True)
-    p.add_argument("--steps", type=int, required=True, help="total env steps (over all envs)")
-    p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--seed", type=int, default=d.seed)
-    p.add_argument("--n-envs", type=int, default=d.n_envs)
-    p.add_argument("--vec", choices=("auto", "subproc", "dummy"), default=d.vec)
+    hints = get_type_hints(TrainConfig)
+    for f in fields(TrainConfig):
+        kw = {"help": f.metadata.get("help"), "dest": f.name}
+        if f.metadata.get("choices"):
+            kw["choices"] = f.metadata["choices"]
+        typ = hints[f.name]
+        if typ is tuple:
+            kw.update(type=int, nargs="+")
+        elif typ is not str:
+            kw["type"] = typ
+        if f.default is MISSING and f.default_factory is MISSING:
+            kw["required"] = True
+        else:
+            kw["default"] = _default(f)
+            kw["help"] = f"{kw['help']} (default: %(default)s)"
+        p.add_argument(_option(f), **kw)
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoints/last.zip")
-    p.add_argument("--eval-every", type=int, default=d.eval_every)
-    p.add_argument("--eval-episodes", type=int, default=d.eval_episodes)
-    p.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every)
-    p.add_argument("--learning-rate", type=float, default=d.learning_rate)
-    p.add_argument("--gamma", type=float, default=d.gamma)
-    p.add_argument("--batch-size", type=int, default=d.batch_size)
-    p.add_argument("--n-steps", type=int, default=d.n_steps, help="PPO rollout length per env")
-    p.add_argument("--n-epochs", type=int, default=d.n_epochs)
-    p.add_argument("--ent-coef", type=float, default=d.ent_coef)
-    p.add_argument("--buffer-size", type=int, default=d.buffer_size)
-    p.add_argument("--learning-starts", type=int, default=d.learning_starts)
-    p.add_argument("--torch-threads", type=int, default=d.torch_threads)
-    p.add_argument("--horizon", type=int, default=d.horizon,
-                   help="env steps per episode (1: learn to place the sensor in one shot)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_run)
     return p
 
 
 def _run(args) -> int:
-    cfg = TrainConfig(algo=args.algo, env=args.env, steps=args.steps, out=args.out, seed=args.seed,
-                      n_envs=args.n_envs, vec=args.vec, eval_every=args.eval_every,
-                      eval_episodes=args.eval_episodes, checkpoint_every=args.checkpoint_every,
-                      learning_rate=args.learning_rate, gamma=args.gamma, batch_size=args.batch_size,
-                      n_steps=args.n_steps, n_epochs=args.n_epochs, ent_coef=args.ent_coef,
-                      buffer_size=args.buffer_size, learning_starts=args.learning_starts,
-                      torch_threads=args.torch_threads, horizon=args.horizon)
+    cfg = TrainConfig.from_args(args)
     conf = train(cfg, resume=args.resume, progress=not args.no_progress)
     fe = conf["final_eval"]
     print(f"trained {cfg.algo} on {cfg.env}: {conf['timesteps']} steps in {conf['wall_s']:.1f} s; "
