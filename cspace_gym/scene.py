@@ -1,6 +1,7 @@
 """Scene files: the user's description of a cell (sensor, object, features, occluders, robot,
-orientation) in YAML, millimetres and degrees. The key names are a contract
-(keys may be added, never renamed); see ``cspace_gym/scenes/academic.yaml`` for a commented example.
+orientation) in YAML, millimetres and degrees. The key names are a contract (keys may be added,
+never renamed); ``docs/scene_format.md`` lists every key, ``cspace_gym/scenes/academic.yaml`` is a
+commented example.
 
 Frames. The world frame is the robot base frame (z up). ``object.xyz/euler_zyx`` place the object
 frame in the world; features and occluders are given in the object frame and stored in the world
@@ -8,9 +9,11 @@ frame (``Scene.features``, ``Scene.occluders``; the object-frame features are ke
 ``Scene.object_features``). ``object.shape: {box: [x, y, z]}`` is a box centred on the object
 origin in x, y whose *top* face is the object's z = 0 plane (the features' surface). Device
 ``xyz/euler_zyx`` are the device's pose in its ``parent`` device's frame (default parent: the
-reference device); transforms chain through parents. ``robot.xyz/euler_zyx`` place the robot's
-base_link (mounting surface, on the J1 axis) in the world; ``robot.mount`` is the reference
-device's lens frame in the tool0 frame.
+reference device); transforms chain through parents. ``sensor.housings`` lists the bodies the
+sensor carries (casings, bracket: :class:`~cspace_gym.housing.Housing`), each a box, cylinder or
+mesh posed in one device's frame; the simulated cell builds exactly these.
+``robot.xyz/euler_zyx`` place the robot's base_link (mounting surface, on the J1 axis) in the
+world; ``robot.mount`` is the reference device's lens frame in the tool0 frame.
 
 Built-in scenes (:func:`builtin_scenes`): ``academic`` (the paper's simulation-based analysis) and
 ``comet`` (the paper's C6 case). The paper's object pose is fictitious; here the object frame sits
@@ -36,6 +39,8 @@ import yaml
 
 from .feature import Feature
 from .frustum import Frustum
+from .housing import SHAPES as HOUSING_SHAPES
+from .housing import Housing
 from .orientation import OrientationRange, world_rotations
 from .robot import RobotModel
 from .scene_reader import Reader, SceneError
@@ -69,6 +74,7 @@ class Scene:
     occluders: tuple
     robot: RobotModel | None
     orientation: OrientationSpec
+    housings: tuple[Housing, ...] = ()
     source: str = ""
     description: str = ""
     raw: dict = field(default_factory=dict, compare=False, repr=False)
@@ -95,7 +101,7 @@ class Scene:
 
 # ---------------------------------------------------------------------------- sections
 def _sensor(rd: Reader, d) -> Sensor:
-    rd.mapping("sensor", d, ("devices",), ("reference", "tcp", "max_incidence", "kinematic_error", "name"))
+    rd.mapping("sensor", d, ("devices",), ("reference", "tcp", "max_incidence", "kinematic_error", "name", "housings"))
     devs = rd.seq("sensor.devices", d["devices"], 1)
     specs = []
     for i, dv in enumerate(devs):
@@ -163,23 +169,61 @@ def _sensor(rd: Reader, d) -> Sensor:
         return Sensor(devices, transforms, reference=ref, tcp=tcp, kinematic_error=kin, name=name)
 
 
-def _mesh_shape(rd: Reader, key, d, base_dir: Path):
-    """Mesh (object frame, before the entry's own pose) from ``shape`` or ``mesh``."""
+def _housings(rd: Reader, items, sensor: Sensor, base_dir: Path) -> tuple[Housing, ...]:
+    """``sensor.housings``: the bodies the sensor carries, each in one device's frame."""
+    rd.seq("sensor.housings", items)
+    out = []
+    for i, h in enumerate(items):
+        k = f"sensor.housings[{i}]"
+        rd.mapping(k, h, ("name", "shape"), ("device", "size", "mesh", "xyz", "euler_zyx"))
+        name = rd.text(f"{k}.name", h["name"])
+        dev = rd.text(f"{k}.device", h["device"]) if "device" in h else sensor.reference
+        if dev not in sensor.device_names:
+            rd.fail(f"{k}.device", f"unknown device {dev!r}; devices {list(sensor.device_names)}")
+        shape = rd.text(f"{k}.shape", h["shape"])
+        if shape not in HOUSING_SHAPES:
+            rd.fail(f"{k}.shape", f"expected one of {list(HOUSING_SHAPES)}, got {shape!r}")
+        size, mesh = (), None
+        if shape == "mesh":
+            if "size" in h:
+                rd.fail(f"{k}.size", "a mesh housing takes no size (the mesh is the shape)")
+            if "mesh" not in h:
+                rd.fail(f"{k}.mesh", "missing required field (shape mesh needs a mesh file)")
+            mesh = _load_mesh(rd, f"{k}.mesh", h["mesh"], base_dir)
+        else:
+            if "mesh" in h:
+                rd.fail(f"{k}.mesh", f"only a mesh housing takes a mesh file, this one is a {shape}")
+            if "size" not in h:
+                rd.fail(f"{k}.size", "missing required field (box: [x, y, z], cylinder: [radius, length])")
+            size = rd.vec(f"{k}.size", h["size"], 3 if shape == "box" else 2)
+        T = rd.pose(k, h)
+        with rd.domain(f"{k}.mesh" if shape == "mesh" else f"{k}.size"):
+            out.append(Housing(name, dev, shape, tuple(size), T, mesh))
+    rd.unique("sensor.housings", [x.name for x in out])
+    return tuple(out)
+
+
+def _load_mesh(rd: Reader, key, rel, base_dir: Path):
+    """A triangle mesh file (path relative to the scene file's folder)."""
     import trimesh
 
+    path = (base_dir / rd.text(key, rel)).resolve()
+    if not path.is_file():
+        rd.fail(key, f"file not found: {path}")
+    try:
+        return trimesh.load(str(path), force="mesh", process=True)
+    except Exception as exc:  # trimesh raises many types on unreadable files
+        rd.fail(key, f"cannot read mesh {path}: {exc}")
+
+
+def _mesh_shape(rd: Reader, key, d, base_dir: Path):
+    """Mesh (object frame, before the entry's own pose) from ``shape`` or ``mesh``."""
     from .bodies import box_mesh, icosahedron_mesh, octahedron_mesh
 
     if ("shape" in d) == ("mesh" in d):
         rd.fail(f"{key}.shape", "give exactly one of shape or mesh")
     if "mesh" in d:
-        rel = rd.text(f"{key}.mesh", d["mesh"])
-        path = (base_dir / rel).resolve()
-        if not path.is_file():
-            rd.fail(f"{key}.mesh", f"file not found: {path}")
-        try:
-            return trimesh.load(str(path), force="mesh", process=True)
-        except Exception as exc:  # trimesh raises many types on unreadable files
-            rd.fail(f"{key}.mesh", f"cannot read mesh {path}: {exc}")
+        return _load_mesh(rd, f"{key}.mesh", d["mesh"], base_dir)
     s = d["shape"]
     if isinstance(s, dict):
         rd.mapping(f"{key}.shape", s, ("box",))
@@ -332,12 +376,14 @@ def load_scene(name_or_path) -> Scene:
     if not isinstance(desc, str):
         rd.fail("description", f"expected a string, got {type(desc).__name__}")
     sensor = _sensor(rd, data["sensor"])
+    housings = _housings(rd, data["sensor"].get("housings") or [], sensor, path.parent)
     T_obj, body = _object(rd, data["object"], path.parent)
     local, feats = _features(rd, data["features"], T_obj)
     occ = _occluders(rd, data.get("occluders") or [], T_obj, path.parent, body.name)
     robot = _robot(rd, data["robot"]) if data.get("robot") is not None else None
     orient = _orientation(rd, data.get("orientation"), [f.name for f in feats])
-    return Scene(name, sensor, T_obj, body, feats, local, occ, robot, orient, str(path), desc, data)
+    return Scene(name, sensor, T_obj, body, feats, local, occ, robot, orient, housings=housings,
+                 source=str(path), description=desc, raw=data)
 
 
 __all__ = ["OrientationSpec", "Scene", "SceneError", "builtin_scenes", "load_scene"]

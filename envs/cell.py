@@ -6,32 +6,17 @@ Bodies (all named, see :meth:`Cell.body_names`):
 
 ``robot``
     ``envs/assets/fanuc_m20ia.urdf`` with its base_link at ``scene.robot.base``.
-``sensor:comet`` / ``sensor:bracket`` / ``sensor:rc_visard``
-    The sensor, placed with ``scene.robot.mount`` (reference device lens frame in tool0).
-    Boxes, sized from the devices' transforms (estimates, not datasheet drawings):
+``sensor:<housing>``
+    One body per housing the scene declares (``scene.housings``, the ``sensor.housings`` section
+    of the scene file: :class:`cspace_gym.housing.Housing`), and no other: a box, a cylinder
+    (64-sided prism) or a mesh, posed in its device's frame, collision shape its convex hull. The
+    built-in scenes declare the COMET Pro AE casing, its bracket to the flange and (academic) the
+    rc_visard 65 casing; their sizes and the reasons for them are commented in the scene files.
 
-    * COMET Pro AE housing, 330 x 150 x 160 mm (x along the image width, z along the viewing
-      direction): x from -70 to +260 mm in the reference (camera s1) lens frame, so that it
-      holds the camera lens at x = 0 and the projector s2 at x = 217 with margin, y +-75 mm,
-      z from -161 to -1 mm: its front face 1 mm *behind* the lens plane, so no frustum (each
-      a pyramid in front of its lens) contains any part of it. Built when the sensor has the
-      COMET's reference device; the projector s2 (lens at z = +8 mm, tilted 20 deg towards the
-      camera) lies inside its outline, with its whole viewing pyramid in z > 8 mm.
-    * rc_visard 65 housing, 230 x 75 x 84 mm (the Roboception datasheet size), when the
-      sensor has s3 (and s4): centred between s3 and s4 (x + 32.5 mm, the 65 mm baseline)
-      in the s3 frame, its front face 1 mm behind the s3 lens plane. With the paper's
-      s1 -> s3 transform (348, -81, 42) mm it sits beside the COMET housing without overlap.
-    * bracket, 60 x 60 mm section (the flange is 62 mm across): from 20 mm in front of the
-      flange face to the COMET housing's back face, along the reference z axis through the
-      tool0 origin (only when tool0 lies behind that face). The 20 mm gap: the URDF's link_4
-      is one r = 90 mm cylinder enveloping the wrist up to 77 mm past J5 (23 mm short of the
-      flange face), so a bracket touching the flange would "collide" with it at every J5
-      bend beyond about 60 deg (measured: -5.6 mm at J5 = 69 deg with 80 mm / 5 mm).
-
-    Attachment: the sensor boxes are static bodies whose poses are *recomputed from the
-    numpy FK after every placement* (:meth:`Cell.place`), not a pybullet constraint (no
-    dynamics is stepped here, so a constraint would only be enforced by stepping; resetting
-    the base pose is exact and costs microseconds).
+    Attachment: the housings are static bodies whose poses are *recomputed from the numpy FK
+    after every placement* (:meth:`Cell.place`), not a pybullet constraint (no dynamics is
+    stepped here, so a constraint would only be enforced by stepping; resetting the base pose
+    is exact and costs microseconds).
 ``object``, ``occluder:<name>``
     The scene's object body and occluders (world-frame meshes); convex bodies use their
     hull as collision shape, non-convex ones the exact triangles.
@@ -47,7 +32,7 @@ Bodies (all named, see :meth:`Cell.body_names`):
     contact is not a collision.
 
 Collision (:meth:`Cell.collision_free`): the robot's links against every cell body and
-itself (pairs of :data:`envs.fanuc.SELF_COLLISION_EXCLUDE` excluded), and the sensor boxes
+itself (pairs of :data:`envs.fanuc.SELF_COLLISION_EXCLUDE` excluded), and the housings
 against every cell body and the robot links base_link ... link_4 (link_5 and link_6 carry
 the sensor through the bracket); penetration (signed distance < 0 mm) is a collision.
 
@@ -59,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cspace_gym.housing import Housing
 from envs import fanuc
 from envs.sim import Simulator
 
@@ -68,15 +54,7 @@ URDF = Path(__file__).resolve().parent / "assets" / "fanuc_m20ia.urdf"
 PATCH_THICKNESS = 0.4
 #: Smallest patch side (mm), for point features (length 0).
 MIN_PATCH = 2.0
-#: COMET Pro AE housing in the reference lens frame (mm): (x_min, x_max), (y_min, y_max), (z_min, z_max).
-COMET_BOX = ((-70.0, 260.0), (-75.0, 75.0), (-161.0, -1.0))
-#: rc_visard 65 housing size (mm, W x H x D) and stereo baseline.
-RC_VISARD_SIZE = (230.0, 75.0, 84.0)
-RC_VISARD_BASELINE = 65.0
-#: Bracket cross-section (mm) and gap to the flange face.
-BRACKET_SECTION = 60.0
-BRACKET_GAP = 20.0
-#: Links that carry the sensor: not checked against the sensor boxes.
+#: Links that carry the sensor: not checked against its housings.
 SENSOR_CARRIERS = ("link_5", "link_6", "flange", "tool0")
 ROBOT = "robot"
 FLOOR = "floor"
@@ -110,8 +88,10 @@ class Cell:
         self._base_inv = np.linalg.inv(self.base)
         self.sim.load_urdf(ROBOT, URDF, self.base)
         self._robot_links = [n for n in self.sim.link_names(ROBOT)]
-        self._sensor_parts: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # name -> (T_ref_part, half)
-        self._build_sensor()
+        #: body name -> (pose in the reference device frame, the housing), in scene order
+        self.housings: dict[str, tuple[np.ndarray, Housing]] = {}
+        for h in scene.housings:
+            self._add_housing(h)
         self._cell_bodies: list[str] = []   # everything the robot and the sensor must not hit
         self.feature_bodies: dict[str, str] = {}
         for f in scene.features:   # before the object: TinyRenderer draws in creation order
@@ -124,26 +104,16 @@ class Cell:
         self.place(self.q)
 
     # ------------------------------------------------------------------ construction
-    def _build_sensor(self):
-        names = self.sensor.device_names
-        parts = {}
-        (x0, x1), (y0, y1), (z0, z1) = COMET_BOX
-        parts["sensor:comet"] = _box_pose(np.eye(3), (x0, y0, z0), (x1, y1, z1))
-        tool0_in_ref = self._mount_inv[:3, 3]
-        if tool0_in_ref[2] < z0 - BRACKET_GAP:
-            zt = tool0_in_ref[2] + BRACKET_GAP
-            h = BRACKET_SECTION / 2
-            parts["sensor:bracket"] = _box_pose(np.eye(3), (tool0_in_ref[0] - h, tool0_in_ref[1] - h, zt),
-                                                (tool0_in_ref[0] + h, tool0_in_ref[1] + h, z0))
-        if "s3" in names:
-            T_ref_s3 = self.sensor.device_in_reference("s3")
-            w, hh, d = RC_VISARD_SIZE
-            cx = RC_VISARD_BASELINE / 2
-            parts["sensor:rc_visard"] = _box_pose(np.eye(3), (cx - w / 2, -hh / 2, -1.0 - d),
-                                                  (cx + w / 2, hh / 2, -1.0), T_ref_s3)
-        for name, (T, half) in parts.items():
-            self.sim.create_box(name, half, T, rgba=(0.2, 0.2, 0.22, 1.0))
-        self._sensor_parts = parts
+    def _add_housing(self, h: Housing) -> None:
+        name = f"sensor:{h.name}"
+        T = h.in_reference(self.sensor)
+        rgba = (0.2, 0.2, 0.22, 1.0)
+        if h.shape == "box":
+            self.sim.create_box(name, h.half_extents, T, rgba=rgba)
+        else:
+            V, F = h.triangles()
+            self.sim.create_mesh(name, V, F, T, rgba=rgba, concave=False)
+        self.housings[name] = (T, h)
 
     def _add_mesh(self, name, body, rgba=(0.7, 0.7, 0.75, 1.0)):
         m = body.mesh
@@ -189,7 +159,7 @@ class Cell:
 
     def remove(self, name: str) -> None:
         """Remove an extra body added by :meth:`add_box` / :meth:`add_body`."""
-        if name in (ROBOT, FLOOR, "object") or name in self._sensor_parts:
+        if name in (ROBOT, FLOOR, "object") or name in self.housings:
             raise ValueError(f"{name!r} is part of the scene; only added bodies can be removed")
         self._cell_bodies.remove(name)
         self.sim.remove_body(name)
@@ -201,7 +171,7 @@ class Cell:
         self.sim.set_joint_angles(ROBOT, q)
         self.q = q.copy()
         T_ref = self.reached_pose()
-        for name, (T_part, _) in self._sensor_parts.items():
+        for name, (T_part, _) in self.housings.items():
             self.sim.set_body_pose(name, T_ref @ T_part)
 
     def reached_pose(self) -> np.ndarray:
@@ -226,7 +196,7 @@ class Cell:
         if first_only and out:
             return out[:1]
         check_links = [n for n in self._robot_links if n not in SENSOR_CARRIERS]
-        for part in self._sensor_parts:
+        for part in self.housings:
             for other in self._cell_bodies:
                 d = sim.closest_points_distance(part, other, 0.0)
                 if d < 0.0:
@@ -278,7 +248,7 @@ class Cell:
 
     # ------------------------------------------------------------------ misc
     def body_names(self) -> list:
-        return [ROBOT, *self._sensor_parts, *self._cell_bodies]
+        return [ROBOT, *self.housings, *self._cell_bodies]
 
     def body_count(self) -> int:
         return self.sim.body_count()

@@ -8,7 +8,9 @@ import pytest
 from cspace_gym import Feature
 from cspace_gym.bodies import box_mesh, icosahedron_mesh, make_body, octahedron_mesh
 from cspace_gym.frustum import Frustum
+from cspace_gym.housing import Housing
 from cspace_gym.robot import RobotModel
+from cspace_gym.scene import load_scene
 from cspace_gym.sensor import RC_VISARD_PLANES, ImagingDevice, Sensor, comet_pro_ae
 from cspace_gym.transforms import NULL_ORIENTATION, invert, pose
 from envs import fanuc
@@ -28,6 +30,7 @@ class HandScene:
     occluders: tuple
     robot: RobotModel
     orientation: object = None
+    housings: tuple = ()
 
     def feature(self, name):
         for f in self.features:
@@ -58,15 +61,17 @@ def hand_scene():
              Feature.from_euler("f3", [120, 30, 0], length=40.0, height=40.0, kind="convex").transformed(To))
     occ = (body("kappa1", icosahedron_mesh(14.0), [-67.5, 0, 240]),
            body("kappa2", octahedron_mesh(20.0), [117.5, 100, 445]))
+    housings = (Housing("comet", "s1", "box", (330, 150, 160), pose([95, 0, -81])),
+                Housing("bracket", "s1", "box", (60, 60, 69), pose([0, 0, -195.5])),
+                Housing("rc_visard", "s3", "box", (230, 75, 84), pose([32.5, 0, -43])))
     return HandScene("hand", sensor, To, body("object", box_mesh([400, 300, 20]), [0, 0, -10]),
-                     feats, occ, RobotModel(base=np.eye(4), mount=pose([0.0, 0.0, 250.0])))
+                     feats, occ, RobotModel(base=np.eye(4), mount=pose([0.0, 0.0, 250.0])), housings=housings)
 
 
 def get_scene(name):
     if name == "hand":
         return hand_scene()
-    scene_mod = pytest.importorskip("cspace_gym.scene")
-    return scene_mod.load_scene(name)
+    return load_scene(name)
 
 
 def textbook(feature, distance=600.0):
@@ -88,10 +93,11 @@ def cell(request):
 def test_builds_with_every_body(cell):
     names = cell.body_names()
     sc = cell.scene
-    assert {"robot", "object", "floor", "sensor:comet"} <= set(names)
+    assert {"robot", "object", "floor"} <= set(names)
     assert {f"feature:{f.name}" for f in sc.features} <= set(names)
     assert {f"occluder:{b.name}" for b in sc.occluders} <= set(names)
-    assert ("sensor:rc_visard" in names) == ("s3" in sc.sensor.device_names)
+    assert [n for n in names if n.startswith("sensor:")] == [f"sensor:{h.name}" for h in sc.housings]
+    assert ("sensor:rc_visard" in names) == ("s3" in sc.sensor.device_names)   # as the scenes declare
     assert cell.body_count() == len(names)
     # each feature patch has its own segmentation id
     ids = [cell.sim.body_id(cell.feature_bodies[f.name]) for f in sc.features]
@@ -99,19 +105,20 @@ def test_builds_with_every_body(cell):
 
 
 def test_sensor_follows_fk_and_no_frustum_sees_the_housing(cell, rng):
-    parts = cell._sensor_parts
+    parts = cell.housings
     for q in fanuc.random_joint_vectors(5, rng):
         cell.place(q)
         T_ref = cell.reached_pose()
         np.testing.assert_allclose(T_ref, cell.base @ fanuc.forward_kinematics(q) @ cell.mount, atol=1e-9)
         # pybullet's tool0 agrees with the numpy FK (float32 inside pybullet)
         np.testing.assert_allclose(cell.sim.link_pose("robot", "tool0") @ cell.mount, T_ref, atol=1e-3)
-        for name, (T_part, half) in parts.items():
+        for name, (T_part, _) in parts.items():
             np.testing.assert_allclose(cell.sim.link_pose(name, cell.sim.link_names(name)[0]),
                                        T_ref @ T_part, atol=1e-3)
     # housing corners lie outside every device's viewing pyramid (in front of its lens)
-    for name, (T_part, half) in parts.items():
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+    assert parts
+    for name, (T_part, h) in parts.items():
+        corners = h.triangles()[0]
         c_ref = corners @ T_part[:3, :3].T + T_part[:3, 3]
         for dev in cell.sensor.device_names:
             T_d = invert(cell.sensor.device_in_reference(dev))

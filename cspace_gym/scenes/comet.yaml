@@ -19,6 +19,20 @@ sensor:
       xyz: [217.0, 0.0, 8.0]
       euler_zyx: [0.0, -20.0, 0.0]
       planes: [[200, 284, 160], [600, 853, 480], [1000, 1422, 800]]
+  housings:                        # bodies the sensor carries (collision, rendering), in device frames
+    # COMET Pro AE casing, 330 x 150 x 160 mm (an estimate from the device transforms, not a datasheet
+    # drawing): x -70 ... +260 holds the camera lens (x = 0) and the projector s2 (x = 217) with
+    # margin, y +-75, z -161 ... -1: its front face 1 mm behind the s1 lens plane, so no frustum (a
+    # pyramid in front of its lens) contains any part of it; s2 (lens at z = +8, tilted 20 deg
+    # towards the camera) lies inside its outline with its whole viewing pyramid in z > 8.
+    - {name: comet, device: s1, shape: box, size: [330, 150, 160], xyz: [95, 0, -81]}
+    # Bracket, 60 x 60 mm section (the flange is 62 mm across), along the s1 z axis through tool0
+    # (z = -250 in s1, robot.mount) from 20 mm in front of the flange face to the casing's back face
+    # (z -230 ... -161). The 20 mm gap: the URDF's link_4 is one r = 90 mm cylinder enveloping the
+    # wrist up to 77 mm past J5 (23 mm short of the flange face), so a bracket touching the flange
+    # would "collide" with it at every J5 bend beyond about 60 deg (measured: -5.6 mm at J5 = 69 deg
+    # with an 80 mm section and a 5 mm gap). Move it with robot.mount.
+    - {name: bracket, device: s1, shape: box, size: [60, 60, 69], xyz: [0, 0, -195.5]}
 object:
   xyz: [1200, 0, 300]
   euler_zyx: [0, 0, 0]
