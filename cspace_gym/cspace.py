@@ -185,9 +185,8 @@ class CSpace:
             if o.frame != self.frame:
                 raise ValueError(f"CSpace.intersect: frames differ ({self.frame!r} vs {o.frame!r})")
         conv = self.convex.intersect(*[o.convex for o in others])
-        hint = self.convex.__dict__.get("_hint")
-        if hint is not None:
-            conv.with_interior_hint(hint)
+        if self.convex.interior_hint is not None:
+            conv.with_interior_hint(self.convex.interior_hint)
         return CSpace(conv, _unique_rotations(np.concatenate([self.rotations] + [o.rotations for o in others])),
                       self.frame,
                       label or "∩".join([self.label] + [o.label for o in others]),

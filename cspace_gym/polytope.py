@@ -25,7 +25,8 @@ _CHUNK = 4096
 class Polytope:
     """A convex polytope ``{x : A x <= b}`` in R^3 (millimetres)."""
 
-    def __init__(self, A: ArrayLike, b: ArrayLike, *, normalize: bool = True):
+    def __init__(self, A: ArrayLike, b: ArrayLike, *, normalize: bool = True,
+                 interior_hint: ArrayLike | None = None):
         A = np.atleast_2d(np.asarray(A, dtype=float))
         b = np.atleast_1d(np.asarray(b, dtype=float))
         if A.shape[1:] != (3,) or b.shape != (A.shape[0],):
@@ -42,6 +43,12 @@ class Polytope:
                 A, b = A[~degenerate] / n[~degenerate, None], b[~degenerate] / n[~degenerate]
         self.A: FloatArray = A
         self.b: FloatArray = b
+        #: (3,) float or None: a point believed to lie inside (see :meth:`with_interior_hint`).
+        self.interior_hint: FloatArray | None = None
+        self._interior_cache: tuple[FloatArray, float] | None = None
+        self._geometry_cache: dict | None = None
+        if interior_hint is not None:
+            self.with_interior_hint(interior_hint)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -54,7 +61,7 @@ class Polytope:
             raise ValueError(f"Polytope.from_points: points span no volume ({len(pts)} points): {exc}") from None
         eq = hull.equations
         poly = cls(eq[:, :3], -eq[:, 3])
-        poly.__dict__["_geometry"] = _geometry_from_hull(hull, pts[hull.vertices])
+        poly._geometry_cache = _geometry_from_hull(hull, pts[hull.vertices])
         return poly
 
     @classmethod
@@ -102,8 +109,8 @@ class Polytope:
     def with_interior_hint(self, point: ArrayLike) -> "Polytope":
         """Attach a point believed to lie inside (e.g. a C-space's ideal viewpoint). When it
         is at least 1e-3 mm inside, emptiness and qhull use it and the LP is skipped."""
-        self.__dict__["_hint"] = np.asarray(point, dtype=float)
-        self.__dict__.pop("_interior", None)
+        self.interior_hint = np.asarray(point, dtype=float).reshape(3)
+        self._interior_cache = None
         return self
 
     @cached_property
@@ -122,14 +129,13 @@ class Polytope:
             return np.full(3, np.nan), 0.0
         return res.x[:3], float(res.x[3])
 
-    @cached_property
+    @property
     def _interior(self) -> tuple[FloatArray, float]:
-        hint = self.__dict__.get("_hint")
-        if hint is not None:
-            r = float(self.slack(hint)[0])
-            if r > 1e-3:
-                return hint, r
-        return self.chebyshev
+        if self._interior_cache is None:
+            hint = self.interior_hint
+            r = -np.inf if hint is None else float(self.slack(hint)[0])
+            self._interior_cache = (hint, r) if r > 1e-3 else self.chebyshev
+        return self._interior_cache
 
     @property
     def is_empty(self) -> bool:
@@ -139,8 +145,13 @@ class Polytope:
     def interior_point(self) -> FloatArray:
         return self._interior[0]
 
-    @cached_property
+    @property
     def _geometry(self) -> dict:
+        if self._geometry_cache is None:
+            self._geometry_cache = self._compute_geometry()
+        return self._geometry_cache
+
+    def _compute_geometry(self) -> dict:
         if self.is_empty:
             return {"vertices": np.zeros((0, 3)), "simplices": np.zeros((0, 3), int), "volume": 0.0,
                     "equations": np.zeros((0, 4))}
@@ -181,9 +192,9 @@ class Polytope:
         keys = np.round(eq / np.maximum(1.0, np.abs(eq[:, 3:4])) * 1e9).astype(np.int64)
         _, idx = np.unique(keys, axis=0, return_index=True)
         eq = eq[np.sort(idx)]
-        poly = Polytope(eq[:, :3], -eq[:, 3])
-        poly.__dict__["_geometry"] = self._geometry
-        poly.__dict__["_interior"] = self._interior
+        poly = Polytope(eq[:, :3], -eq[:, 3], interior_hint=self.interior_hint)
+        poly._geometry_cache = self._geometry
+        poly._interior_cache = self._interior
         return poly
 
     # ------------------------------------------------------------------ sampling

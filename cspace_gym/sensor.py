@@ -13,7 +13,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .frustum import Frustum
-from .transforms import checked_transform, make_transform, pose
+from .transforms import checked_transform, invert, make_transform, pose
 from .types import ArrayLike, FloatArray, Transform
 from .validation import angle_open, finite_array, non_negative
 
@@ -34,6 +34,8 @@ class ImagingDevice:
     frustum: Frustum
     depth_limits: tuple[float | None, float | None] | None = None
     max_incidence: float | None = None
+    #: viewing polytopes by ``with_accuracy`` (derived from the fields above, filled on first use)
+    _viewing: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -67,15 +69,27 @@ class ImagingDevice:
         and flag (the device is immutable); treat the returned polytope as read-only."""
         from .polytope import Polytope
 
-        cache = self.__dict__.setdefault("_viewing_polytope", {})
-        if with_accuracy in cache:
-            return cache[with_accuracy]
-        A, b = self.frustum.halfspaces
-        if with_accuracy:
-            A2, b2 = self.accuracy_halfspaces()
-            A, b = np.vstack([A, A2]), np.concatenate([b, b2])
-        cache[with_accuracy] = Polytope(A, b, normalize=False)
-        return cache[with_accuracy]
+        key = bool(with_accuracy)
+        if key not in self._viewing:
+            A, b = self.frustum.halfspaces
+            if key:
+                A2, b2 = self.accuracy_halfspaces()
+                A, b = np.vstack([A, A2]), np.concatenate([b, b2])
+            self._viewing[key] = Polytope(A, b, normalize=False)
+        return self._viewing[key]
+
+
+@dataclass(frozen=True)
+class PositioningFrame:
+    """Geometry of device ``device`` relative to positioning frame ``frame`` of a sensor
+    (:meth:`Sensor.positioning_frame`)."""
+
+    frame: str
+    device: ImagingDevice
+    R_ref_P: FloatArray  #: positioning frame rotation in the reference device frame
+    R_P_d: FloatArray    #: device rotation in the positioning frame
+    c: FloatArray        #: R_P_d^T t_P_d; the positioning frame's origin is at -c in the device frame
+    t_P_d: FloatArray    #: device origin in the positioning frame
 
 
 @dataclass(frozen=True)
@@ -100,6 +114,8 @@ class Sensor:
     tcp: ArrayLike = (0.0, 0.0, 0.0)
     kinematic_error: ArrayLike | None = None
     name: str = "sensor"
+    #: positioning-frame geometry by (device, frame) (derived from the fields above, filled on first use)
+    _frames: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         devs = tuple(self.devices)
@@ -153,12 +169,24 @@ class Sensor:
             return make_transform(np.eye(3), self.tcp)
         return self.device_in_reference(frame)
 
+    def positioning_frame(self, device: str, frame: str | None = None) -> PositioningFrame:
+        """Relative geometry of ``device`` and a positioning frame (``"tcp"`` or a device name;
+        default the reference device); computed once per pair (the sensor is immutable)."""
+        frame = self.reference if frame is None else frame
+        key = (device, frame)
+        if key not in self._frames:
+            T_ref_P = self.frame_offset(frame)
+            T_P_d = invert(T_ref_P) @ self.device_in_reference(device)
+            R_P_d, t_P_d = T_P_d[:3, :3], T_P_d[:3, 3]
+            # P's origin in the device frame is -R_P_d^T t_P_d; with y = R_d^T (g - p) - c: c = R_P_d^T t_P_d
+            self._frames[key] = PositioningFrame(frame, self.device(device), T_ref_P[:3, :3], R_P_d,
+                                                 R_P_d.T @ t_P_d, t_P_d)
+        return self._frames[key]
+
     def with_reference(self, name: str) -> "Sensor":
         """The same sensor with device ``name`` as the reference (positioning) device: every
         transform is re-expressed in its frame. The TCP keeps its world position relative to
         the devices; its axes become the new reference device's axes."""
-        from .transforms import invert
-
         T_new = invert(self.device_in_reference(name))
         tf = {d: T_new @ T for d, T in self.transforms.items() if d != name}
         tcp = T_new[:3, :3] @ self.tcp + T_new[:3, 3]

@@ -85,6 +85,10 @@ class KinematicRegion:
     offset: FloatArray = field(default_factory=lambda: np.zeros(3))
     kin: KinematicConstants = FANUC_M20IA
     name: str = "C8 kinematic"
+    # derived in __post_init__: w_base = _A p + _k (positions -> base-frame wrist centres), _t = tool0 z
+    _A: FloatArray = field(init=False, repr=False, compare=False)
+    _k: FloatArray = field(init=False, repr=False, compare=False)
+    _t: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         lim = self.kin.limits_deg

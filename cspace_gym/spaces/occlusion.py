@@ -44,7 +44,7 @@ directions (a superset, so conservative); a single point gives no hole.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -124,8 +124,23 @@ def _settings(space: CSpace, sensor: Sensor, devices):
     return out
 
 
-def _surface(features, bodies, tol):
-    """Per body and surface point: (g_eff, g, normal, carried, buried)."""
+class SightPoint(NamedTuple):
+    """Where the lines of sight to one surface point start, for one body (the carrying rule)."""
+
+    start: FloatArray   #: (3,) the point, lifted by the tolerance along the normal if the body carries it
+    point: FloatArray   #: (3,) the surface point g
+    normal: FloatArray  #: (3,) the feature's outward normal
+    carried: bool       #: g lies on (within the tolerance of) the body
+    buried: bool        #: the lifted point is still inside the body: hidden from everywhere
+
+
+def sight_points(features: Feature | Sequence[Feature], bodies: Sequence[Body],
+                 surface_tolerance: float) -> dict[str, list[SightPoint]]:
+    """The carrying rule, per body name and surface point of every feature: a body carrying a
+    point g (g on or within ``surface_tolerance`` mm of it) sees it lifted to ``g + tol * n``; a
+    lifted point still inside the body is buried. Shared by the occlusion holes (C6) and the
+    pointwise occlusion test (:mod:`cspace_gym.spaces.occlusion_check`)."""
+    tol = surface_tolerance
     feats = [features] if isinstance(features, Feature) else list(features)
     if tol < 0 or not np.isfinite(tol):
         raise ValueError(f"occlusion: surface_tolerance must be finite and >= 0, got {tol}")
@@ -142,7 +157,8 @@ def _surface(features, bodies, tol):
             if carried.any():
                 buried[carried] = body.contains(lifted[carried])
             for k, g in enumerate(G):
-                rows.append((lifted[k] if carried[k] else g, g, f.normal, bool(carried[k]), bool(buried[k])))
+                rows.append(SightPoint(lifted[k] if carried[k] else g, g, f.normal, bool(carried[k]),
+                                       bool(buried[k])))
         out[body.name] = rows
     return out
 
@@ -152,7 +168,7 @@ def _exact_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, in
     c0, r = _ball(space.convex)
     settings = _settings(space, sensor, devices)
     holes, skipped, clipped = [], 0, 0
-    surf = _surface(features, bodies, tol)
+    surf = sight_points(features, bodies, tol)
     for body in bodies:
         for g_eff, g, n, carried, buried in surf[body.name]:
             if buried:
@@ -204,7 +220,7 @@ def _paper_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, in
         raise ValueError(f"occlusion: ray_step_deg must be positive, got {ray_step_deg}")
     c0, r = _ball(space.convex)
     V0 = space.convex.vertices
-    surf = _surface(features, bodies, tol)
+    surf = sight_points(features, bodies, tol)
     holes, rays, hits, backends = [], 0, 0, set()
     for body in bodies:
         isect = body.intersector
@@ -283,7 +299,7 @@ def line_of_sight_clear(sensor: Sensor, features: Feature | Sequence[Feature], p
     P = np.asarray(poses, float).reshape(-1, 4, 4)
     names = sensor.device_names if devices is None else list(devices)
     bodies = list(bodies)
-    surf = _surface(features, bodies, float(surface_tolerance))
+    surf = sight_points(features, bodies, float(surface_tolerance))
     result = {}
     for name in names:
         o = device_poses(sensor, P, frame, name)[:, :3, 3]

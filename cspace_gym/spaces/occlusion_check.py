@@ -34,8 +34,8 @@ visible pose is dominated by the surface the feature lies on, and only its negat
 deep a line of sight runs into a body) is informative there. :attr:`OcclusionTest.carried`
 marks those pairs.
 
-The carrying-body rule is the one of :mod:`cspace_gym.spaces.occlusion` (its helper
-``_surface`` is reused): a body carrying g (g on or within ``surface_tolerance`` of it) sees g
+The carrying-body rule is the one of :mod:`cspace_gym.spaces.occlusion`
+(:func:`~cspace_gym.spaces.occlusion.sight_points`): a body carrying g (g on or within ``surface_tolerance`` of it) sees g
 lifted to ``g + tol * n``; a piece still containing the lifted point is clipped by the
 feature's tangent plane ``n . (x - g) <= 0``; a lifted point buried in the body's mesh is
 hidden from everywhere (margin ``-inf``).
@@ -54,7 +54,7 @@ from ..feature import Feature
 from ..polytope import Polytope
 from ..sensor import Sensor
 from ..types import ArrayLike, BoolArray, FloatArray
-from .occlusion import _surface
+from .occlusion import sight_points
 
 #: Largest number of (pose, pair, facet, facet) terms evaluated at once.
 _CHUNK = 2_000_000
@@ -93,7 +93,7 @@ class OcclusionTest:
         self.frame = frame
         self.devices = sensor.device_names if devices is None else list(devices)
         bodies = list(bodies)
-        surf = _surface(features, bodies, float(surface_tolerance)) if bodies else {}
+        surf = sight_points(features, bodies, float(surface_tolerance)) if bodies else {}
         self.buried = False
         groups: dict = {}            # (body, piece index, clip key) -> [A, b, starts, carried]
         for body in bodies:

@@ -14,46 +14,18 @@ Characterization") written as halfspaces: stacking (*) over orientations gives C
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..cspace import CSpace
 from ..polytope import Polytope
-from ..sensor import ImagingDevice, Sensor
-from ..transforms import invert
+from ..sensor import PositioningFrame, Sensor
 from ..types import ArrayLike, FloatArray
-
-
-@dataclass(frozen=True)
-class PositioningFrame:
-    """Geometry of device ``device`` relative to positioning frame ``frame`` of a sensor."""
-
-    frame: str
-    device: ImagingDevice
-    R_ref_P: FloatArray  #: positioning frame rotation in the reference device frame
-    R_P_d: FloatArray    #: device rotation in the positioning frame
-    c: FloatArray        #: R_P_d^T t_P_d; the positioning frame's origin is at -c in the device frame
-    t_P_d: FloatArray    #: device origin in the positioning frame
 
 
 def frame_geometry(sensor: Sensor, device: str, frame: str | None = None) -> PositioningFrame:
     """Relative geometry of a device and a positioning frame (``"tcp"`` or a device name;
-    default: the sensor's reference device)."""
-    frame = sensor.reference if frame is None else frame
-    cache = sensor.__dict__.setdefault("_frame_geometry", {})  # the sensor is immutable
-    if (device, frame) not in cache:
-        cache[(device, frame)] = _frame_geometry(sensor, device, frame)
-    return cache[(device, frame)]
-
-
-def _frame_geometry(sensor: Sensor, device: str, frame: str) -> PositioningFrame:
-    T_ref_P = sensor.frame_offset(frame)
-    T_P_d = invert(T_ref_P) @ sensor.device_in_reference(device)
-    R_P_d, t_P_d = T_P_d[:3, :3], T_P_d[:3, 3]
-    # P origin in the device frame is -R_P_d^T t_P_d; with y = R_d^T (g - p) - c we need
-    # c = R_P_d^T t_P_d.
-    return PositioningFrame(frame, sensor.device(device), T_ref_P[:3, :3], R_P_d, R_P_d.T @ t_P_d, t_P_d)
+    default: the sensor's reference device): :meth:`Sensor.positioning_frame`."""
+    return sensor.positioning_frame(device, frame)
 
 
 def _rows(A: FloatArray, b: FloatArray, R_d: FloatArray, c: FloatArray, points: FloatArray
