@@ -105,8 +105,9 @@ class CSpace:
 
     @property
     def vertices(self) -> FloatArray:
-        """Vertices of the convex part: the extreme viewpoints (paper Alg. 1)."""
-        return self.convex.vertices if self.is_convex else self.mesh_vertices
+        """(v, 3) float: vertices of the convex part, the extreme viewpoints (paper Alg. 1); holes
+        and regions do not change them (the vertices of the whole space's mesh: :attr:`mesh_vertices`)."""
+        return self.convex.vertices
 
     @cached_property
     def _mesh(self):
@@ -116,7 +117,9 @@ class CSpace:
 
     @property
     def mesh_vertices(self) -> FloatArray:
-        return self._mesh[0]
+        """(v, 3) float: vertices of the space's boundary mesh (convex part minus holes, within the
+        regions; manifold3d Booleans when the space is not convex)."""
+        return self.convex.vertices if self.is_convex else self._mesh[0]
 
     @cached_property
     def volume(self) -> float:

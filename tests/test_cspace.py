@@ -76,3 +76,16 @@ def test_export_rejects_unknown_format_and_empty(tmp_path, s1, f1):
 def test_to_trimesh_is_a_volume(s1, f1):
     mesh = c3_space(s1, f1, world_rotations(f1.rotation, [[0, 0, 0]])).to_trimesh()
     assert mesh.is_volume
+
+
+def test_vertices_are_the_convex_part_even_with_holes():
+    cube = CSpace(Polytope.box([0, 0, 0], [10, 10, 10]), np.eye(3))
+    holed = cube.subtract(Polytope.box([4, 4, 4], [6, 6, 6]))         # a hole inside: the mesh gains 8 vertices
+    corners = np.array([[x, y, z] for x in (0, 10) for y in (0, 10) for z in (0, 10)], float)
+    for space in (cube, holed):
+        V = space.vertices
+        assert len(V) == 8
+        np.testing.assert_allclose(np.sort(V, axis=0), np.sort(corners, axis=0))
+    assert len(cube.mesh_vertices) == 8
+    inner = {(x, y, z) for x in (4, 6) for y in (4, 6) for z in (4, 6)}
+    assert {tuple(v) for v in np.round(holed.mesh_vertices, 6)} == {tuple(c) for c in corners} | inner
