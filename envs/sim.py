@@ -249,8 +249,9 @@ class Simulator:
         """Name of the body with pybullet id ``uid`` (None for background / unknown)."""
         return self._names.get(int(uid))
 
-    def link_names(self, name: str) -> list:
-        return list(self._links[name])
+    def link_names(self, name: str, with_collision: bool = False) -> list:
+        """Link names of a body (``with_collision``: only those with a collision shape)."""
+        return list(self._collision_links[name] if with_collision else self._links[name])
 
     # ------------------------------------------------------------------ state
     def set_joint_angles(self, name: str, q_deg) -> None:

@@ -209,7 +209,7 @@ def test_link_distances_equal_per_link_queries():
             q = rng.uniform(-1, 1, 6) * np.array([170, 90, 150, 190, 130, 360]) * 0.6
             sim.set_joint_angles("robot", q)
             got = sim.link_distances("robot", "obstacle", 30.0)
-            for link in sim._collision_links["robot"]:
+            for link in sim.link_names("robot", with_collision=True):
                 ref = sim.closest_points_distance("robot", "obstacle", 30.0, link_a=link)
                 if np.isfinite(ref):
                     hits += 1
