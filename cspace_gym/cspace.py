@@ -1,6 +1,6 @@
 """``CSpace``: a Feature-Based Constrained Space of positions for one positioning frame.
 
-Representation (see ``../shared/design/architecture.md``): a convex part in halfspace form
+Representation (README, "How the C-spaces are computed"): a convex part in halfspace form
 minus a union of convex "holes" (occlusion shadows, the inside of a workspace shell), each a
 :class:`~cspace_gym.polytope.Polytope`. Membership is a few matrix products, sampling is
 uniform in the convex part by tetrahedral decomposition with rejection of the holes, and
@@ -105,8 +105,9 @@ class CSpace:
 
     @property
     def vertices(self) -> FloatArray:
-        """Vertices of the convex part: the extreme viewpoints (paper Alg. 1)."""
-        return self.convex.vertices if self.is_convex else self.mesh_vertices
+        """(v, 3) float: vertices of the convex part, the extreme viewpoints (paper Alg. 1); holes
+        and regions do not change them (the vertices of the whole space's mesh: :attr:`mesh_vertices`)."""
+        return self.convex.vertices
 
     @cached_property
     def _mesh(self):
@@ -116,7 +117,9 @@ class CSpace:
 
     @property
     def mesh_vertices(self) -> FloatArray:
-        return self._mesh[0]
+        """(v, 3) float: vertices of the space's boundary mesh (convex part minus holes, within the
+        regions; manifold3d Booleans when the space is not convex)."""
+        return self.convex.vertices if self.is_convex else self._mesh[0]
 
     @cached_property
     def volume(self) -> float:
@@ -185,9 +188,8 @@ class CSpace:
             if o.frame != self.frame:
                 raise ValueError(f"CSpace.intersect: frames differ ({self.frame!r} vs {o.frame!r})")
         conv = self.convex.intersect(*[o.convex for o in others])
-        hint = self.convex.__dict__.get("_hint")
-        if hint is not None:
-            conv.with_interior_hint(hint)
+        if self.convex.interior_hint is not None:
+            conv.with_interior_hint(self.convex.interior_hint)
         return CSpace(conv, _unique_rotations(np.concatenate([self.rotations] + [o.rotations for o in others])),
                       self.frame,
                       label or "∩".join([self.label] + [o.label for o in others]),
