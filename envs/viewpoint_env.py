@@ -89,6 +89,8 @@ class ViewpointSearchEnv(gym.Env):
     and ``stats`` (the Monte-Carlo figures also in ``info``). ``env.unwrapped.reachable(T)``:
     collision-free analytic IK of a reference-device pose. ``env.unwrapped.sample_valid_action(rng)``:
     a uniform sample of the joint C-space that is reachable (the oracle), or None.
+    ``env.unwrapped.reached_pose``: the reference device's pose at the current joints (4x4, mm;
+    ``obs["sensor_pose"]`` holds it in float32, metres).
 
     ## Version History
     * v0: initial version (the episode length argument, first called ``max_episode_steps``,
@@ -213,7 +215,7 @@ class ViewpointSearchEnv(gym.Env):
     def _obs(self) -> dict:
         c, m = outcome_vectors(*self._last)
         obs = {**{k: v.copy() for k, v in self._task_obs.items()},
-               "sensor_pose": sensor_vector(self._reached()),
+               "sensor_pose": sensor_vector(self.reached_pose),
                "action": self._a.astype(np.float32), "constraints": c, "margins": m}
         if self.obs_depth:
             self._sync()
@@ -247,8 +249,10 @@ class ViewpointSearchEnv(gym.Env):
         self._a = a
         self._steps += 1
 
-    def _reached(self) -> np.ndarray:
-        """Reference device pose of the current joints (numpy FK, as ``Cell.reached_pose``)."""
+    @property
+    def reached_pose(self) -> np.ndarray:
+        """World pose (4x4, mm) of the reference device at the robot's current joints (numpy FK):
+        what ``obs["sensor_pose"]`` holds in float32, base frame, metres."""
         return self.cell.reached_pose(self._q)
 
     def _sync(self):

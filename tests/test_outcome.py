@@ -220,3 +220,55 @@ def test_evaluate_pose_matches_the_env_step():
     assert out.margins == info["margins"] and out.groups == info["groups"]
     assert np.allclose(out.reached, u.cell.reached_pose(out.joints))
     assert out.ik_ok and np.allclose(out.checked, out.reached, atol=1e-9)
+
+
+# ---------------------------------------------------------------------------- bad input, observation
+def test_step_before_reset_and_bad_actions_change_nothing():
+    e = gym.make("CSpaceGym/ViewpointSearch-v0").unwrapped
+    with pytest.raises(RuntimeError, match="reset"):
+        e.step(np.zeros(6))
+    e.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        e.step(np.zeros(5))
+    for i in range(6):
+        for bad in (np.nan, np.inf):
+            a = np.zeros(6)
+            a[i] = bad
+            with pytest.raises(ValueError, match="finite"):
+                e.step(a)
+    o1, r1, *_, i1 = e.step(np.zeros(6))             # as if the bad calls never happened
+    f = gym.make("CSpaceGym/ViewpointSearch-v0").unwrapped
+    f.reset(seed=0)
+    o2, r2, *_, i2 = f.step(np.zeros(6))
+    assert r1 == r2 and i1["margins"] == i2["margins"] and all(np.array_equal(o1[k], o2[k]) for k in o1)
+    e.close()
+    f.close()
+
+
+def test_observation_contents():
+    from envs.observation import MAX_FEATURES
+
+    e = gym.make("CSpaceGym/ViewpointSearchRandom-v0")
+    u = e.unwrapped
+    obs, _ = e.reset(seed=2)
+    assert not obs["constraints"].any() and not obs["margins"].any()       # nothing evaluated yet
+    a = u.sample_valid_action(np.random.default_rng(2))
+    obs, _, _, _, info = e.step(a)
+    F = obs["features"].reshape(MAX_FEATURES, 13)
+    for i, f in enumerate(u.task.targets):
+        np.testing.assert_allclose(F[i, :3], f.position / 1000.0, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(F[i, 6:9], f.normal, atol=1e-6)
+        assert F[i, 12] == 1.0
+    assert not F[len(u.task.targets):].any()
+    T = u.reached_pose
+    np.testing.assert_allclose(obs["sensor_pose"][:3], T[:3, 3] / 1000.0, atol=1e-6)
+    np.testing.assert_allclose(obs["sensor_pose"][3:].reshape(3, 3), T[:3, :3], atol=1e-6)
+    np.testing.assert_allclose(T, u.task.action_map.pose(a), atol=1e-6)      # IK reached the commanded pose
+    np.testing.assert_allclose(obs["action"], np.clip(a, -1, 1), atol=1e-7)
+    gm = group_margins(info["margins"])
+    for j, g in enumerate(GROUPS):
+        v = info["groups"].get(g)
+        assert obs["constraints"][j] == (0.0 if v is None else (1.0 if v else -1.0)), g
+        if g in SCALES and g in gm and np.isfinite(gm[g]):
+            assert obs["margins"][j] == pytest.approx(np.tanh(gm[g] / SCALES[g]), abs=1e-6)
+    e.close()
