@@ -19,8 +19,9 @@ confirms, rendered as seen by every device.
 
 Batched twin: stages 1-2 are array functions (``fanuc.inverse_kinematics_batch``,
 ``AnalyticCheck.margins`` / ``ok`` take (n, 4, 4) poses); a vector env runs them for N poses at
-once, then calls :func:`confirm_pose` for each pose that passed (the only per-pose, pybullet
-stage) and :func:`succeeded` / :func:`envs.reward.rewards` on arrays.
+once, then calls :func:`confirm_pose` for each pose (it places and renders only those that
+passed; for the others it only assembles the Outcome) and :func:`succeeded` /
+:func:`envs.reward.rewards` on arrays.
 """
 from __future__ import annotations
 
