@@ -38,7 +38,7 @@ Bodies (all named, see :meth:`Cell.body_names`):
 ``feature:<name>``
     One thin patch per feature, with its own segmentation id: a planar feature is a square
     ``max(length, 2)`` mm wide and :data:`PATCH_THICKNESS` mm thick lying *on top of* its
-    plane (so it wins the depth test against the surface it lies on); a convex feature is the
+    plane (so it wins the depth test against the surface it lies on; :func:`envs.patch.feature_patch`); a convex feature is the
     solid ``l x l x h`` box of its generalising cube; a concave feature is a patch at its
     floor (``z = -height``; the object mesh is expected to contain the pocket).
 ``floor``
@@ -60,14 +60,11 @@ from pathlib import Path
 import numpy as np
 
 from envs import fanuc
+from envs.patch import MIN_PATCH, PATCH_THICKNESS, feature_patch  # noqa: F401  (re-exported)
 from envs.sim import Simulator, pose_to_pos_quat
 
 URDF = Path(__file__).resolve().parent / "assets" / "fanuc_m20ia.urdf"
 
-#: Thickness (mm) of a planar feature's patch, on top of the feature plane.
-PATCH_THICKNESS = 0.4
-#: Smallest patch side (mm), for point features (length 0).
-MIN_PATCH = 2.0
 #: COMET Pro AE housing in the reference lens frame (mm): (x_min, x_max), (y_min, y_max), (z_min, z_max).
 COMET_BOX = ((-70.0, 260.0), (-75.0, 75.0), (-161.0, -1.0))
 #: rc_visard 65 housing size (mm, W x H x D) and stereo baseline.
@@ -153,14 +150,7 @@ class Cell:
 
     def _add_feature(self, f):
         name = f"feature:{f.name}"
-        side = max(float(f.length), MIN_PATCH)
-        if f.kind == "convex":
-            z_lo, z_hi = 0.0, float(f.height)
-        elif f.kind == "concave":
-            z_lo, z_hi = -float(f.height), -float(f.height) + PATCH_THICKNESS
-        else:
-            z_lo, z_hi = 0.0, PATCH_THICKNESS
-        T, half = _box_pose(np.eye(3), (-side / 2, -side / 2, z_lo), (side / 2, side / 2, z_hi), f.pose)
+        half, T = feature_patch(f)   # envs.patch: the geometry randomised tasks use too
         self.sim.create_box(name, half, T, rgba=(0.9, 0.3, 0.1, 1.0))
         self.feature_bodies[f.name] = name
         self._cell_bodies.append(name)

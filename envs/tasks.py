@@ -44,6 +44,7 @@ from cspace_gym.transforms import make_transform, rot_z
 
 from .action import DEFAULT_TILT, ActionMap
 from .analytic import AnalyticCheck
+from .patch import feature_patch
 
 NORMAL_CONE = 20.0
 FEATURE_SIDES = (20.0, 30.0, 40.0, 50.0)
@@ -54,8 +55,47 @@ TILTS = (20.0, 25.0, 30.0, 35.0)
 ALPHA_RANGES = (90.0, 180.0)
 MC_SAMPLES = 2048
 REACH_SAMPLES = 8
-PATCH_THICKNESS = 0.4   # as envs.cell.PATCH_THICKNESS
-MIN_PATCH = 2.0
+
+
+@dataclass(frozen=True)
+class Family:
+    """Parameters of a randomised task family (the generator of :func:`randomised_task`).
+
+    ``features``: (lo, hi) number of target features (inclusive; > 1 = several features at
+    once); ``occluders``: (lo, hi) number of box occluders; ``occluder_sides``: their side
+    lengths (mm); ``block_prob``: probability that the task blocks the textbook viewpoint;
+    ``blockers``: how many occluders are then placed on lines of sight of the textbook viewpoint
+    (the others are placed off them when they can be)."""
+
+    name: str
+    features: tuple = (1, 1)
+    occluders: tuple = (1, 3)
+    occluder_sides: tuple = OCCLUDER_SIDES
+    block_prob: float = BLOCK_PROB
+    blockers: int = 1
+
+    def __post_init__(self):
+        lo, hi = self.features
+        if not 1 <= lo <= hi <= 3:
+            raise ValueError(f"family {self.name}: features must be 1 <= lo <= hi <= 3, got {self.features}")
+        lo, hi = self.occluders
+        if not 0 <= lo <= hi <= 4:   # the observation shows at most 4 occluders
+            raise ValueError(f"family {self.name}: occluders must be 0 <= lo <= hi <= 4, got {self.occluders}")
+        if not 0.0 <= self.block_prob <= 1.0 or self.blockers < 0:
+            raise ValueError(f"family {self.name}: block_prob must be in [0, 1] and blockers >= 0")
+
+
+#: The built-in families. ``randomised`` is the original generator (its random stream is
+#: unchanged); ``multi`` the same with 2-3 features at once; ``cluttered`` has more and larger
+#: occluders, two of them on lines of sight of the textbook viewpoint; ``cluttered-multi`` both.
+FAMILIES = {
+    "randomised": Family("randomised"),
+    "multi": Family("multi", features=(2, 3)),
+    "cluttered": Family("cluttered", occluders=(2, 4), occluder_sides=(40.0, 60.0, 90.0, 120.0),
+                        block_prob=1.0, blockers=2),
+    "cluttered-multi": Family("cluttered-multi", features=(2, 3), occluders=(2, 4),
+                              occluder_sides=(40.0, 60.0, 90.0, 120.0), block_prob=1.0, blockers=2),
+}
 
 
 @dataclass
@@ -75,6 +115,7 @@ class Task:
     mc_seed: int = 0
     boxes: tuple = ()
     stats: dict = field(default_factory=dict)
+    family: str | None = None
     _check: AnalyticCheck | None = field(default=None, repr=False)
 
     @property
@@ -132,56 +173,97 @@ def _box_body(body, centre, yaw):
     return body.transformed(T), T
 
 
-def _patch(f: Feature):
-    """Cell patch of a feature (as envs.cell.Cell._add_feature): (half extents, pose)."""
-    side = max(float(f.length), MIN_PATCH)
-    z_lo, z_hi = (0.0, float(f.height)) if f.kind == "convex" else (0.0, PATCH_THICKNESS)
-    T = np.asarray(f.pose, float) @ make_transform(np.eye(3), [0.0, 0.0, (z_lo + z_hi) / 2])
-    return np.array([side / 2, side / 2, (z_hi - z_lo) / 2]), T
-
-
-def randomised_task(base, rng: np.random.Generator, multi: bool = False) -> Task:
-    obj = base.object_pose
-    n_feat = int(rng.integers(2, 4)) if multi else 1
-    feats = tuple(_feature(rng, f"g{i + 1}", obj) for i in range(n_feat))
-    tilt = float(rng.choice(TILTS))
-    alpha = float(rng.choice(ALPHA_RANGES))
+def _task_scene(base, feats, tilt: float):
+    """The task's scene: ``base`` with the task's features and the reference device's maximal
+    incidence set to the tilt cone ``tilt`` (no occluders yet)."""
     ref = base.sensor.reference
     devs = tuple(replace(d, max_incidence=tilt) if d.name == ref else d for d in base.sensor.devices)
     sensor = replace(base.sensor, devices=devs, transforms=dict(base.sensor.transforms))
-    scene = replace(base, sensor=sensor, features=feats, object_features=(), occluders=())
+    return replace(base, sensor=sensor, features=feats, object_features=(), occluders=())
+
+
+_UNIT_BOXES: dict = {}
+
+
+def _unit_box(name: str, ext: np.ndarray):
+    """A box occluder body at the origin (validated by ``make_body`` once per name and size)."""
+    key = (name, tuple(float(e) for e in ext))
+    if key not in _UNIT_BOXES:
+        _UNIT_BOXES[key] = make_body(name, box_mesh(np.asarray(ext, float)))
+    return _UNIT_BOXES[key]
+
+
+def task_from_parts(base, features, occluders, tilt: float, alpha_range: float, mc_seed: int,
+                    family: str | None = None, key: tuple | None = None) -> Task:
+    """A randomised task from its parts (what :func:`randomised_task` draws and
+    :mod:`envs.task_bank` stores).
+
+    Parameters
+    ----------
+    base : Scene
+        The family's base scene (its sensor, object and robot).
+    features : sequence of Feature
+        The target features (world frame).
+    occluders : sequence of ((3,) float, (4, 4) float)
+        Box occluders as (full side lengths mm, world pose of the box centre); named o1, o2, ...
+    tilt, alpha_range : float
+        The action's tilt cone (= the reference device's maximal incidence) and alpha_z range, deg.
+    """
+    feats = tuple(features)
+    scene = _task_scene(base, feats, float(tilt))
+    amap = make_action_map(scene, feats, float(alpha_range))
+    occ, boxes = [], []
+    for k, (ext, T) in enumerate(occluders):
+        ext = np.asarray(ext, float)
+        occ.append(_unit_box(f"o{k + 1}", ext).transformed(T))
+        boxes.append((f"occluder:o{k + 1}", ext / 2, np.asarray(T, float), None))
+    for f in feats:
+        half, T = feature_patch(f)
+        boxes.append((f"feature:{f.name}", half, T, f.name))
+    scene = replace(scene, occluders=tuple(occ))
+    return Task("randomised", scene, feats, amap, key, int(mc_seed), tuple(boxes), family=family)
+
+
+def randomised_task(base, rng: np.random.Generator, multi: bool = False, family: Family | None = None) -> Task:
+    """A task of ``family`` (default :data:`FAMILIES` ``["multi" if multi else "randomised"]``)
+    drawn from ``rng`` (see the module doc)."""
+    fam = family if family is not None else FAMILIES["multi" if multi else "randomised"]
+    obj = base.object_pose
+    lo, hi = fam.features
+    n_feat = int(rng.integers(lo, hi + 1)) if hi > 1 else 1
+    feats = tuple(_feature(rng, f"g{i + 1}", obj) for i in range(n_feat))
+    tilt = float(rng.choice(TILTS))
+    alpha = float(rng.choice(ALPHA_RANGES))
+    scene = _task_scene(base, feats, tilt)
+    sensor = scene.sensor
     amap = make_action_map(scene, feats, alpha)
     T0 = amap.pose(np.zeros(6))
     origins = np.array([(T0 @ sensor.device_in_reference(d))[:3, 3] for d in sensor.device_names])
     pts = np.vstack([f.surface_points for f in feats])
     centre = np.mean([f.position for f in feats], axis=0)
     up = obj[:3, 2]
-    occ, boxes = [], []
+    parts = []
     free_ok = AnalyticCheck(scene, feats).ok(T0[None])[0]
-    block = rng.random() < BLOCK_PROB
-    for k in range(int(rng.integers(1, 4))):
-        ext = rng.choice(OCCLUDER_SIDES, size=3).astype(float)
+    block = rng.random() < fam.block_prob
+    for k in range(int(rng.integers(fam.occluders[0], fam.occluders[1] + 1))):
+        ext = rng.choice(fam.occluder_sides, size=3).astype(float)
+        on_sight = block and k < fam.blockers
         yaw = float(rng.uniform(-90.0, 90.0))
-        box = make_body(f"o{k + 1}", box_mesh(ext))
+        box = _unit_box(f"o{k + 1}", ext)
         for _ in range(20):
-            if block and k == 0:
+            if on_sight:
                 g, o = pts[rng.integers(len(pts))], origins[rng.integers(len(origins))]
                 c = g + rng.uniform(0.3, 0.7) * (o - g)
             else:
                 lateral = rng.uniform(-300.0, 300.0, size=2)
                 c = centre + obj[:3, 0] * lateral[0] + obj[:3, 1] * lateral[1] + up * rng.uniform(100.0, 500.0)
             body, T = _box_body(box, c, yaw)
-            if (block and k == 0) or not free_ok:
+            if on_sight or not free_ok:
                 break
             if AnalyticCheck(replace(scene, occluders=(body,)), feats).ok(T0[None])[0]:
                 break
-        occ.append(body)
-        boxes.append((f"occluder:o{k + 1}", ext / 2, T, None))
-    for f in feats:
-        half, T = _patch(f)
-        boxes.append((f"feature:{f.name}", half, T, f.name))
-    scene = replace(scene, occluders=tuple(occ))
-    return Task("randomised", scene, feats, amap, None, int(rng.integers(2 ** 31)), tuple(boxes))
+        parts.append((ext, T))
+    return task_from_parts(base, feats, parts, tilt, alpha, int(rng.integers(2 ** 31)), fam.name)
 
 
 # ---------------------------------------------------------------------------- statistics
