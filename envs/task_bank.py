@@ -1,0 +1,404 @@
+"""Task banks: randomised tasks drawn once, measured once, stored in one versioned file.
+
+A bank holds everything :meth:`envs.viewpoint_env.ViewpointSearchEnv.reset` needs to install a
+task without drawing or measuring it again: the features, the box occluders, the orientation
+bounds (tilt cone, alpha_z range), the seed of its statistics, the statistics of
+:func:`envs.tasks.task_statistics` (random one-step success p with its standard error and sample
+count, C-space volume, reachable share, whether the textbook viewpoint is valid) and the
+reachable valid actions found. The analytic check of a task (:class:`envs.analytic.AnalyticCheck`)
+is rebuilt from those parts the first time the task is drawn (about 1.5 ms) and kept with the
+task for the rest of the process.
+
+File format (``.npz``, read with ``allow_pickle=False``)
+    A zip of ``.npy`` arrays written with a fixed member order and zip timestamp (so the same
+    build gives the same bytes): ``format_version`` (int, :data:`FORMAT_VERSION`), ``meta`` (a
+    JSON string: family, seed, base scene, Monte-Carlo policy, level bounds, split rule) and one
+    array per field of :data:`FIELDS`, first axis the task index (features padded to 3,
+    occluders to 4). A file of another version, a truncated or corrupt file, or a file missing
+    a field is one ``ValueError`` naming the file and the reason.
+
+Building (:func:`build_bank`)
+    Task i is drawn from ``np.random.default_rng(SeedSequence([seed, i, attempt]))`` (attempt
+    0, 1, ... until the task is solvable: a reachable C-space pose was found), so a bank of n
+    tasks is a prefix of a bank of more tasks with the same seed. Family ``graded`` draws each
+    task's family from :data:`GRADED` first. Only integer and float64 arithmetic of numpy and
+    pybullet's collision queries enter the file: the same command gives the same bytes on this
+    machine (tested); another machine with a different BLAS could differ in the last bits of a
+    p estimate near a sample boundary.
+
+Monte-Carlo p and levels
+    p (the share of uniform actions whose pose is in the joint C-space) is estimated from
+    :data:`MC_SAMPLES` actions; when it lies within 3 standard errors of a level bound it is
+    re-estimated from :data:`MC_SAMPLES_FINE` actions (standard error at p = 0.02: 0.0022 with
+    4096, 0.0011 with 16384; at p = 0.2: 0.0063 / 0.0031). Level (:data:`LEVELS`): easy p >= 0.2,
+    medium 0.02 <= p < 0.2, hard p < 0.02. The one-step success of a random action is p times
+    the reachable share (IK and collision) confirmed by rendering: p is its analytic part.
+
+Splits (:func:`split_of`)
+    Every bank is partitioned into train / validation / test by a hash of (bank seed, task
+    index): ``u = sha256("cspace-gym-split|<seed>|<index>")[:8] / 2**64``; train u < 0.7,
+    validation u < 0.85, test otherwise. The partition does not depend on the bank's size, its
+    family or the order the tasks are drawn in.
+
+Default bank (:func:`default_bank`)
+    Built on first use into the user cache directory (``$CSPACE_GYM_CACHE``, else
+    ``$XDG_CACHE_HOME/cspace-gym``, else ``~/.cache/cspace-gym``), family ``graded``,
+    :data:`DEFAULT_N` tasks, seed 0, with a progress bar; a lock file serialises concurrent
+    first uses. Measured build time: see the README (task bank section).
+"""
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import io
+import json
+import os
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from cspace_gym.feature import Feature
+
+from .tasks import FAMILIES, REACH_SAMPLES, Task, base_scene, randomised_task, task_from_parts, task_statistics
+
+FORMAT_VERSION = 1
+#: Bumped whenever the generator or the statistics change what a given (family, seed) produces.
+GENERATOR_VERSION = 1
+LEVELS = ("easy", "medium", "hard")
+#: p bounds of the levels: easy p >= 0.2, medium 0.02 <= p < 0.2, hard p < 0.02.
+LEVEL_BOUNDS = (0.2, 0.02)
+SPLITS = ("train", "validation", "test")
+SPLIT_CUTS = (0.7, 0.85)
+MC_SAMPLES = 4096
+MC_SAMPLES_FINE = 16384
+#: Sub-families of the ``graded`` family and their weights (measured to populate every level).
+GRADED = (("randomised", 0.3), ("multi", 0.1), ("cluttered", 0.2), ("cluttered-multi", 0.4))
+FAMILY_NAMES = (*FAMILIES, "graded")
+DEFAULT_FAMILY, DEFAULT_N, DEFAULT_SEED = "graded", 900, 0
+CACHE_ENV = "CSPACE_GYM_CACHE"
+MAX_ATTEMPTS = 50
+MAX_F, MAX_O = 3, 4
+_KIND = {"planar": 0, "convex": 1, "concave": 2}
+_KIND_NAME = {v: k for k, v in _KIND.items()}
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+#: Per-task arrays of the file: name -> (dtype, shape after the task axis).
+FIELDS = {
+    "attempt": ("int64", ()), "family": ("int64", ()), "mc_seed": ("int64", ()),
+    "n_features": ("int64", ()), "feature_pose": ("float64", (MAX_F, 4, 4)),
+    "feature_length": ("float64", (MAX_F,)), "feature_height": ("float64", (MAX_F,)),
+    "feature_kind": ("int64", (MAX_F,)),
+    "n_occluders": ("int64", ()), "occluder_size": ("float64", (MAX_O, 3)),
+    "occluder_pose": ("float64", (MAX_O, 4, 4)),
+    "tilt": ("float64", ()), "alpha_range": ("float64", ()),
+    "p": ("float64", ()), "p_se": ("float64", ()), "mc_samples": ("int64", ()),
+    "cspace_volume_mm3": ("float64", ()), "reachable_share": ("float64", ()), "reach_tested": ("int64", ()),
+    "textbook_ok": ("bool", ()), "level": ("int64", ()), "split": ("int64", ()),
+    "n_valid": ("int64", ()), "valid_actions": ("float64", (REACH_SAMPLES, 6)),
+}
+
+
+# ---------------------------------------------------------------------------- rules
+def level_of(p: float) -> str:
+    """Difficulty level of a task with random one-step (C-space) success p."""
+    return "easy" if p >= LEVEL_BOUNDS[0] else ("medium" if p >= LEVEL_BOUNDS[1] else "hard")
+
+
+def split_of(seed: int, index: int) -> str:
+    """The split of task ``index`` of a bank built with ``seed`` (see the module doc)."""
+    h = hashlib.sha256(f"cspace-gym-split|{int(seed)}|{int(index)}".encode()).digest()
+    u = int.from_bytes(h[:8], "big") / 2 ** 64
+    return SPLITS[0] if u < SPLIT_CUTS[0] else (SPLITS[1] if u < SPLIT_CUTS[1] else SPLITS[2])
+
+
+def cache_dir() -> Path:
+    """The user cache directory of cspace-gym (``$CSPACE_GYM_CACHE`` overrides)."""
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV])
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "cspace-gym"
+
+
+def _check_choice(what: str, value, choices) -> None:
+    if value not in choices:
+        raise ValueError(f"{what} must be one of {list(choices)}, got {value!r}")
+
+
+# ---------------------------------------------------------------------------- the bank
+class TaskBank:
+    """Tasks of one bank file: per-task arrays (:data:`FIELDS`) and the build's ``meta``.
+
+    ``task(i)`` returns the :class:`envs.tasks.Task` of index i, built from the arrays on first
+    use and cached (with its analytic check) for the life of the bank object."""
+
+    def __init__(self, arrays: dict, meta: dict, source: str = "<memory>"):
+        self.arrays, self.meta, self.source = arrays, meta, source
+        self.n = int(len(arrays["p"]))
+        self._tasks: dict[int, Task] = {}
+        self._base = None
+        self.digest = hashlib.sha256(json.dumps(meta, sort_keys=True).encode()
+                                     + arrays["p"].tobytes() + arrays["mc_seed"].tobytes()).hexdigest()[:16]
+
+    def __len__(self) -> int:
+        return self.n
+
+    @property
+    def levels(self) -> np.ndarray:
+        """(n,) level names."""
+        return np.array(LEVELS)[self.arrays["level"]]
+
+    @property
+    def splits(self) -> np.ndarray:
+        """(n,) split names."""
+        return np.array(SPLITS)[self.arrays["split"]]
+
+    def indices(self, split: str | None = None, level: str | None = None) -> np.ndarray:
+        """Task indices of a split ("train" | "validation" | "test"; None or "all": every
+        split) and a level (None: every level), ascending."""
+        keep = np.ones(self.n, bool)
+        if split not in (None, "all"):
+            _check_choice("split", split, SPLITS)
+            keep &= self.arrays["split"] == SPLITS.index(split)
+        if level is not None:
+            _check_choice("level", level, LEVELS)
+            keep &= self.arrays["level"] == LEVELS.index(level)
+        return np.flatnonzero(keep)
+
+    def base(self):
+        if self._base is None:
+            self._base = base_scene("randomised", self.meta["base_scene"])
+        return self._base
+
+    def task(self, i: int) -> Task:
+        """The task of index ``i`` (cached)."""
+        i = int(i)
+        if not 0 <= i < self.n:
+            raise IndexError(f"task bank {self.source}: index {i} outside 0..{self.n - 1}")
+        if i not in self._tasks:
+            self._tasks[i] = self._make(i)
+        return self._tasks[i]
+
+    def _make(self, i: int) -> Task:
+        a = self.arrays
+        feats = tuple(Feature(f"g{j + 1}", a["feature_pose"][i, j], float(a["feature_length"][i, j]),
+                              float(a["feature_height"][i, j]), _KIND_NAME[int(a["feature_kind"][i, j])])
+                      for j in range(int(a["n_features"][i])))
+        occ = [(a["occluder_size"][i, j], a["occluder_pose"][i, j]) for j in range(int(a["n_occluders"][i]))]
+        fam = self.meta["families"][int(a["family"][i])]
+        task = task_from_parts(self.base(), feats, occ, float(a["tilt"][i]), float(a["alpha_range"][i]),
+                               int(a["mc_seed"][i]), fam, key=("bank", self.digest, i))
+        task.stats = self.stats(i)
+        return task
+
+    def stats(self, i: int) -> dict:
+        """The stored statistics of task i (the keys of :func:`envs.tasks.task_statistics`)."""
+        a = self.arrays
+        nv = int(a["n_valid"][i])
+        return {"random_success_probability": float(a["p"][i]), "random_success_probability_se": float(a["p_se"][i]),
+                "cspace_volume_mm3": float(a["cspace_volume_mm3"][i]), "mc_samples": int(a["mc_samples"][i]),
+                "reachable_share": float(a["reachable_share"][i]), "reach_tested": int(a["reach_tested"][i]),
+                "solvable": nv > 0, "textbook_ok": bool(a["textbook_ok"][i]),
+                "valid_actions": a["valid_actions"][i, :nv].copy(),
+                "level": LEVELS[int(a["level"][i])], "split": SPLITS[int(a["split"][i])], "task_index": i}
+
+    def summary(self) -> dict:
+        """Counts per level and split, mean p per level, share of textbook-blocked tasks."""
+        out = {"source": str(self.source), "n": self.n, "format_version": FORMAT_VERSION, **self.meta, "levels": {}}
+        for lv in LEVELS:
+            idx = self.indices(level=lv)
+            out["levels"][lv] = {
+                "n": int(len(idx)), **{s: int(len(self.indices(s, lv))) for s in SPLITS},
+                "mean_p": float(self.arrays["p"][idx].mean()) if len(idx) else None,
+                "textbook_blocked": float((~self.arrays["textbook_ok"][idx]).mean()) if len(idx) else None,
+                "multi_feature": float((self.arrays["n_features"][idx] > 1).mean()) if len(idx) else None}
+        return out
+
+    # ------------------------------------------------------------------ file
+    def save(self, path) -> Path:
+        """Write the bank (atomically: a temporary file renamed into place)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+        members = {"format_version": np.array(FORMAT_VERSION, np.int64),
+                   "meta": np.array(json.dumps(self.meta, sort_keys=True))}
+        members.update({k: np.ascontiguousarray(self.arrays[k]) for k in FIELDS})
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
+            for name, arr in members.items():
+                buf = io.BytesIO()
+                np.lib.format.write_array(buf, arr, allow_pickle=False)
+                info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_DATE)
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o644 << 16
+                z.writestr(info, buf.getvalue())
+        os.replace(tmp, path)
+        return path
+
+    @classmethod
+    def load(cls, path) -> "TaskBank":
+        """Read a bank file; one ``ValueError`` naming the file and the reason otherwise."""
+        path = Path(path)
+        where = f"task bank {path}"
+        if not path.is_file():
+            raise ValueError(f"{where}: no such file (build one with `cspace-gym tasks build`)")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                names = set(z.files)
+                if "format_version" not in names or "meta" not in names:
+                    raise ValueError(f"{where}: not a task bank (no format_version / meta)")
+                version = int(z["format_version"])
+                if version != FORMAT_VERSION:
+                    raise ValueError(f"{where}: format version {version}, this cspace-gym reads version "
+                                     f"{FORMAT_VERSION}; rebuild it with `cspace-gym tasks build`")
+                meta = json.loads(str(z["meta"]))
+                missing = sorted(set(FIELDS) - names)
+                if missing:
+                    raise ValueError(f"{where}: missing fields {missing}")
+                arrays = {k: z[k] for k in FIELDS}
+        except ValueError:
+            raise
+        except (zipfile.BadZipFile, OSError, EOFError, KeyError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{where}: truncated or corrupt file ({type(exc).__name__}: {exc})") from None
+        n = len(arrays["p"])
+        for k, (dtype, shape) in FIELDS.items():
+            arr = arrays[k]
+            if arr.dtype != np.dtype(dtype) or arr.shape != (n, *shape):
+                raise ValueError(f"{where}: field {k} has dtype {arr.dtype} shape {arr.shape}, "
+                                 f"expected {dtype} {(n, *shape)}")
+        if n == 0:
+            raise ValueError(f"{where}: holds no tasks")
+        return cls(arrays, meta, str(path))
+
+
+# ---------------------------------------------------------------------------- build
+def _measure(task: Task, reachable) -> dict:
+    st = task_statistics(task, reachable, samples=MC_SAMPLES)
+    p, se = st["random_success_probability"], st["random_success_probability_se"]
+    if any(abs(p - b) < 3 * max(se, 1e-12) for b in LEVEL_BOUNDS):
+        st = task_statistics(task, reachable, samples=MC_SAMPLES_FINE)
+    return st
+
+
+def _progress(total: int, enabled: bool, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, disable=not enabled, desc=desc, unit="task", file=sys.stderr, dynamic_ncols=True)
+
+
+def build_bank(family: str = DEFAULT_FAMILY, n: int = DEFAULT_N, seed: int = 0, multi: bool = False,
+               scene: str = "comet", progress: bool = True, time_budget_s: float | None = None) -> TaskBank:
+    """Draw and measure ``n`` solvable tasks of ``family`` (``multi``: the family's
+    several-features variant, e.g. randomised -> multi) with a progress bar.
+
+    ``time_budget_s``: stop with a ``RuntimeError`` (saying how far it got) once exceeded."""
+    _check_choice("family", family, FAMILY_NAMES)
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be an integer >= 1 (tasks), got {n!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    if multi:
+        family = {"randomised": "multi", "cluttered": "cluttered-multi"}.get(family, family)
+    from dataclasses import replace
+
+    from .cell import Cell
+
+    base = base_scene("randomised", scene)
+    fams = list(FAMILIES)
+    cell = Cell(replace(base, features=(), occluders=()))
+    arrays = {k: np.zeros((n, *shape), dtype) for k, (dtype, shape) in FIELDS.items()}
+    arrays["feature_kind"][:] = -1
+    t0 = time.perf_counter()
+
+    def reachable(T):
+        return bool(cell.solve_ik(T, max_solutions=1))
+
+    try:
+        with _progress(n, progress, f"tasks build {family}") as bar:
+            for i in range(n):
+                for attempt in range(MAX_ATTEMPTS):
+                    rng = np.random.default_rng(np.random.SeedSequence([int(seed), i, attempt]))
+                    fam = family
+                    if family == "graded":
+                        names, w = zip(*GRADED)
+                        fam = names[int(rng.choice(len(names), p=np.array(w) / sum(w)))]
+                    task = randomised_task(base, rng, family=FAMILIES[fam])
+                    added = [cell.add_box(name, half, pose) for name, half, pose, _ in task.boxes]
+                    try:
+                        st = _measure(task, reachable)
+                    finally:
+                        for name in added:
+                            cell.remove(name)
+                    if st["solvable"]:
+                        break
+                else:
+                    raise RuntimeError(f"tasks build: task {i} unsolvable in {MAX_ATTEMPTS} draws")
+                _store(arrays, i, task, st, attempt, fams.index(fam), split_of(seed, i))
+                bar.update(1)
+                if time_budget_s is not None and time.perf_counter() - t0 > time_budget_s:
+                    raise RuntimeError(f"tasks build: time budget {time_budget_s:.0f} s exceeded after "
+                                       f"{i + 1} of {n} tasks; build fewer tasks or raise the budget")
+    finally:
+        cell.close()
+    meta = {"family": family, "seed": int(seed), "base_scene": scene, "families": fams,
+            "graded": [list(g) for g in GRADED] if family == "graded" else None,
+            "mc_samples": MC_SAMPLES, "mc_samples_fine": MC_SAMPLES_FINE, "level_bounds": list(LEVEL_BOUNDS),
+            "split_cuts": list(SPLIT_CUTS), "generator_version": GENERATOR_VERSION}
+    return TaskBank(arrays, meta)
+
+
+def _store(arrays: dict, i: int, task: Task, st: dict, attempt: int, fam: int, split: str) -> None:
+    a = arrays
+    a["attempt"][i], a["family"][i], a["mc_seed"][i] = attempt, fam, task.mc_seed
+    a["n_features"][i] = len(task.targets)
+    for j, f in enumerate(task.targets):
+        a["feature_pose"][i, j] = f.pose
+        a["feature_length"][i, j], a["feature_height"][i, j] = f.length, f.height
+        a["feature_kind"][i, j] = _KIND[f.kind]
+    occ = [b for b in task.boxes if b[3] is None]
+    a["n_occluders"][i] = len(occ)
+    for j, (_, half, pose, _) in enumerate(occ):
+        a["occluder_size"][i, j], a["occluder_pose"][i, j] = 2 * np.asarray(half), pose
+    a["tilt"][i], a["alpha_range"][i] = task.action_map.tilt_max, task.action_map.alpha_range
+    a["p"][i], a["p_se"][i] = st["random_success_probability"], st["random_success_probability_se"]
+    a["mc_samples"][i], a["cspace_volume_mm3"][i] = st["mc_samples"], st["cspace_volume_mm3"]
+    a["reachable_share"][i], a["reach_tested"][i] = st["reachable_share"], st["reach_tested"]
+    a["textbook_ok"][i] = st["textbook_ok"]
+    a["level"][i] = LEVELS.index(level_of(st["random_success_probability"]))
+    a["split"][i] = SPLITS.index(split)
+    v = np.asarray(st["valid_actions"], float).reshape(-1, 6)
+    a["n_valid"][i] = len(v)
+    a["valid_actions"][i, :len(v)] = v
+
+
+# ---------------------------------------------------------------------------- default bank
+def default_bank_path(family: str = DEFAULT_FAMILY, n: int = DEFAULT_N, seed: int = DEFAULT_SEED) -> Path:
+    return cache_dir() / f"bank-f{FORMAT_VERSION}-g{GENERATOR_VERSION}-{family}-n{n}-seed{seed}.npz"
+
+
+def default_bank(family: str = DEFAULT_FAMILY, n: int = DEFAULT_N, seed: int = DEFAULT_SEED,
+                 progress: bool = True) -> TaskBank:
+    """The default bank, built into :func:`cache_dir` on first use (see the module doc)."""
+    path = default_bank_path(family, n, seed)
+    if path.is_file():
+        return TaskBank.load(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)          # another process may be building it
+        if not path.is_file():
+            print(f"cspace-gym: building the default task bank ({n} {family} tasks, seed {seed}) into {path}; "
+                  "this happens once", file=sys.stderr)
+            build_bank(family, n, seed, progress=progress).save(path)
+    return TaskBank.load(path)
+
+
+def resolve_bank(tasks) -> TaskBank:
+    """A :class:`TaskBank` from ``tasks``: a bank, a file path, or ``"default"``."""
+    if isinstance(tasks, TaskBank):
+        return tasks
+    if isinstance(tasks, str) and tasks == "default":
+        return default_bank()
+    if isinstance(tasks, (str, os.PathLike)):
+        return TaskBank.load(tasks)
+    raise ValueError(f"tasks must be a task bank file, 'default' or a TaskBank, got {tasks!r}")
