@@ -93,8 +93,8 @@ FAMILIES = {
     "multi": Family("multi", features=(2, 3)),
     "cluttered": Family("cluttered", occluders=(2, 4), occluder_sides=(40.0, 60.0, 90.0, 120.0),
                         block_prob=1.0, blockers=2),
-    "cluttered-multi": Family("cluttered-multi", features=(2, 3), occluders=(2, 4),
-                              occluder_sides=(40.0, 60.0, 90.0, 120.0), block_prob=1.0, blockers=2),
+    "cluttered-multi": Family("cluttered-multi", features=(2, 3), occluders=(3, 4),
+                              occluder_sides=(40.0, 60.0, 90.0, 120.0), block_prob=1.0, blockers=3),
 }
 
 
