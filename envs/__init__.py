@@ -7,7 +7,9 @@ imports the module named before the colon; it has no plugin entry points).
 
 Ids (:data:`ENV_IDS`): ``ViewpointSearch-v0`` (academic scene, one feature per episode),
 ``ViewpointSearchRandom-v0`` (randomised tasks), ``ViewpointSearchMulti-v0`` (academic scene,
-all features at once), each with a ``...Dense-v0`` twin (``reward_mode="dense"``).
+all features at once), ``ViewpointSearch{Easy,Medium,Hard}-v0`` (tasks of one difficulty level
+from a task bank, :mod:`envs.task_bank`: the default bank unless ``tasks=FILE``; train split
+unless ``split=``), each with a ``...Dense-v0`` twin (``reward_mode="dense"``).
 Episodes are truncated by the env itself after ``horizon`` (20) steps
 (``gymnasium.make(id, horizon=N)``).
 """
@@ -18,6 +20,9 @@ _VARIANTS = {
     "CSpaceGym/ViewpointSearch": dict(task="fixed"),
     "CSpaceGym/ViewpointSearchRandom": dict(task="randomised"),
     "CSpaceGym/ViewpointSearchMulti": dict(task="fixed", multi=True),
+    "CSpaceGym/ViewpointSearchEasy": dict(task="randomised", level="easy"),
+    "CSpaceGym/ViewpointSearchMedium": dict(task="randomised", level="medium"),
+    "CSpaceGym/ViewpointSearchHard": dict(task="randomised", level="hard"),
 }
 
 ENV_IDS: list[str] = []

@@ -77,6 +77,10 @@ BRACKET_GAP = 20.0
 SENSOR_CARRIERS = ("link_5", "link_6", "flange", "tool0")
 ROBOT = "robot"
 FLOOR = "floor"
+#: How far (mm) below the world origin unused task boxes are parked (:meth:`Cell.set_task_boxes`).
+PARK_MM = 1.0e6
+_PARK = np.eye(4)
+_PARK[2, 3] = -PARK_MM
 
 
 def _box_pose(R, lo, hi, T=np.eye(4)):
@@ -111,6 +115,9 @@ class Cell:
         self._build_sensor()
         self._cell_bodies: list[str] = []   # everything the robot and the sensor must not hit
         self.feature_bodies: dict[str, str] = {}
+        self._task_boxes: list = []         # (body name, size key) of set_task_boxes
+        self._box_pool: dict = {}           # size key -> parked body names
+        self._box_count = 0
         for f in scene.features:   # before the object: TinyRenderer draws in creation order
             self._add_feature(f)     # and the surface behind then fails the depth test early
         self._add_mesh("object", scene.object_body)
@@ -176,6 +183,46 @@ class Cell:
         name = name or f"occluder:{body.name}"
         self._add_mesh(name, body)
         return name
+
+    def set_task_boxes(self, boxes) -> None:
+        """Make ``boxes`` the cell's task boxes, replacing those of the previous call.
+
+        ``boxes``: ``(name, half_extents_mm, pose_mm, feature)`` per box (``feature``: the
+        name of the feature whose patch it is, else None), as :attr:`envs.tasks.Task.boxes`.
+        A pybullet body is created once per box size and then moved, never removed (creating a
+        body costs milliseconds, moving one microseconds); boxes of the previous call that
+        this one does not need are parked :data:`PARK_MM` below the floor, outside every
+        frustum, and dropped from the collision check."""
+        cli = self.sim.client
+        active: dict = {}
+        for name, key in self._task_boxes:
+            active.setdefault(key, []).append(name)
+        old = {name for name, _ in self._task_boxes}
+        for feat in [f for f, n in self.feature_bodies.items() if n in old]:
+            del self.feature_bodies[feat]
+        self._task_boxes = []
+        for label, half, pose, feat in boxes:
+            key = tuple(np.round(np.asarray(half, float), 6).tolist())
+            if active.get(key) or self._box_pool.get(key):
+                if active.get(key):                  # already in the cell: move it
+                    name = active[key].pop()
+                else:                                # parked: move it back in
+                    name = self._box_pool[key].pop()
+                    self._cell_bodies.append(name)
+                pos, quat = pose_to_pos_quat(pose)
+                cli.resetBasePositionAndOrientation(self.sim.body_id(name), pos, quat)
+            else:
+                self._box_count += 1
+                name = self.add_box(f"task{self._box_count}:{label}", half, pose)
+            self._task_boxes.append((name, key))
+            if feat is not None:
+                self.feature_bodies[feat] = name
+        pos, quat = pose_to_pos_quat(_PARK)
+        for key, names in active.items():            # not needed by this task: park
+            for name in names:
+                self._cell_bodies.remove(name)
+                self._box_pool.setdefault(key, []).append(name)
+                cli.resetBasePositionAndOrientation(self.sim.body_id(name), pos, quat)
 
     def remove(self, name: str) -> None:
         """Remove an extra body added by :meth:`add_box` / :meth:`add_body`."""

@@ -87,7 +87,8 @@ class Family:
 
 #: The built-in families. ``randomised`` is the original generator (its random stream is
 #: unchanged); ``multi`` the same with 2-3 features at once; ``cluttered`` has more and larger
-#: occluders, two of them on lines of sight of the textbook viewpoint; ``cluttered-multi`` both.
+#: occluders, two of them on lines of sight of the textbook viewpoint; ``cluttered-multi`` both
+#: (3-4 occluders, three on lines of sight).
 FAMILIES = {
     "randomised": Family("randomised"),
     "multi": Family("multi", features=(2, 3)),

@@ -70,6 +70,15 @@ class ViewpointSearchEnv(gym.Env):
     (pinned target names), ``reward_mode`` ("sparse" | "dense"), ``action_mode`` ("absolute" |
     "delta"), ``horizon`` (steps per episode, default 20), ``obs_depth``, ``render_mode`` ("rgb_array" |
     "depth_array"). ``reset(options=...)``: ``scene``, ``features``, ``allow_unsolvable``.
+    ``tasks`` (a task bank file of ``cspace-gym tasks build``, ``"default"``, or None),
+    ``split`` ("train" default | "validation" | "test" | "all") and ``level`` ("easy" | "medium" |
+    "hard" | None): with a bank (``tasks`` given, or ``level`` given: the default bank, built on
+    first use into the user cache directory), every reset draws uniformly, from ``np_random``,
+    one of the bank's tasks of that split and level (:mod:`envs.task_bank`: the split is a
+    fixed partition of every bank by a hash of (bank seed, task index), 70 / 15 / 15 %; the
+    level is by the task's measured random one-step success p: easy p >= 0.2, medium
+    0.02 <= p < 0.2, hard p < 0.02). ``info`` then also has ``task_index``, ``split`` and
+    ``level``. Without a bank, ``task="randomised"`` draws a fresh task at every reset.
 
     ## Ground Truth (public, beyond the Gymnasium API; used by :mod:`agents` and evaluation)
     ``env.unwrapped.task`` (:class:`envs.tasks.Task`, replaced at every reset): ``targets`` (the
@@ -90,7 +99,8 @@ class ViewpointSearchEnv(gym.Env):
 
     def __init__(self, task: str = "fixed", multi: bool = False, scene: str | None = None, features=None,
                  reward_mode: str = "sparse", action_mode: str = "absolute", horizon: int = 20,
-                 obs_depth: bool = False, render_mode: str | None = None):
+                 obs_depth: bool = False, render_mode: str | None = None, tasks=None, split: str = "train",
+                 level: str | None = None):
         if task not in ("fixed", "randomised"):
             raise ValueError(f"task must be 'fixed' or 'randomised', got {task!r}")
         if reward_mode not in ("sparse", "dense"):
@@ -103,7 +113,7 @@ class ViewpointSearchEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self._kwargs = dict(task=task, multi=multi, scene=scene, features=features, reward_mode=reward_mode,
                             action_mode=action_mode, horizon=horizon, obs_depth=obs_depth,
-                            render_mode=render_mode)
+                            render_mode=render_mode, tasks=tasks, split=split, level=level)
         self.task_kind, self.multi, self.features = task, bool(multi), features
         self.reward_mode, self.action_mode = reward_mode, action_mode
         self.horizon, self.obs_depth, self.render_mode = int(horizon), bool(obs_depth), render_mode
@@ -111,11 +121,29 @@ class ViewpointSearchEnv(gym.Env):
         self._closed = False
         self._stats_cache: dict = {}
         self._check_cache: dict = {}
-        self._task_bodies: list = []
+        self._task_obs_cache: dict = {}
+        self.bank, self._pool, self.split, self.level = None, None, split, level
+        if tasks is not None or level is not None:
+            self._use_bank(tasks, split, level, scene)
         self._load_scene(scene)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (6,), np.float32)
         self.observation_space = observation_space(self.base.sensor, self.obs_depth)
         self.task = None
+
+    # ------------------------------------------------------------------ task bank
+    def _use_bank(self, tasks, split, level, scene):
+        """Draw tasks from a bank (:mod:`envs.task_bank`): its ``split`` ∩ ``level`` tasks."""
+        from .task_bank import resolve_bank
+
+        if self.task_kind != "randomised":
+            raise ValueError(f"tasks= / level= need task='randomised', got task={self.task_kind!r}")
+        self.bank = resolve_bank("default" if tasks is None else tasks)
+        if scene is not None and scene != self.bank.meta["base_scene"]:
+            raise ValueError(f"scene {scene!r} differs from the base scene {self.bank.meta['base_scene']!r} "
+                             f"of task bank {self.bank.source}")
+        self._pool = self.bank.indices(split, level)
+        if len(self._pool) == 0:
+            raise ValueError(f"task bank {self.bank.source}: no tasks in split {split!r} and level {level!r}")
 
     # ------------------------------------------------------------------ scene / cell
     def _load_scene(self, scene):
@@ -128,19 +156,10 @@ class ViewpointSearchEnv(gym.Env):
         cell_scene = self.base if self.task_kind == "fixed" else replace(self.base, features=(), occluders=())
         self.cell = Cell(cell_scene)
         self.renderer = RenderCheck(self.cell)
-        self._task_bodies = []
         self._home = self.cell.q.copy()
 
     def _install(self, task):
-        for name in self._task_bodies:
-            self.cell.remove(name)
-            self.cell.feature_bodies.pop(name.split(":", 1)[1], None)
-        self._task_bodies = []
-        for name, half, pose, feat in task.boxes:
-            self.cell.add_box(name, half, pose)
-            if feat is not None:
-                self.cell.feature_bodies[feat] = name
-            self._task_bodies.append(name)
+        self.cell.set_task_boxes(task.boxes)
 
     def _reachable(self, T) -> bool:
         return bool(self.cell.solve_ik(T, max_solutions=1))
@@ -166,11 +185,17 @@ class ViewpointSearchEnv(gym.Env):
         unknown = set(options) - {"scene", "features", "allow_unsolvable"}
         if unknown:
             raise ValueError(f"reset options: unknown keys {sorted(unknown)}")
+        if self.bank is not None and set(options) & {"scene", "features"}:
+            raise ValueError("reset options scene / features do not apply to tasks drawn from a task bank")
         if "scene" in options and options["scene"] != self._scene_arg:
             self._load_scene(options["scene"])
         feats = options.get("features", self.features)
         rng = self.np_random
         for _ in range(MAX_TASK_DRAWS):
+            if self.bank is not None:     # a stored task: drawn uniformly from the split/level pool
+                task = self.bank.task(self._pool[int(rng.integers(len(self._pool)))])
+                self._install(task)
+                break
             if self.task_kind == "fixed":
                 task = fixed_task(self.base, rng, self.multi, feats)
             else:
@@ -186,12 +211,18 @@ class ViewpointSearchEnv(gym.Env):
         self.task = task
         self._oracle_seed = int(rng.integers(2 ** 63))
         self._oracle_rng = np.random.default_rng(self._oracle_seed)
-        self.cell.place(self._home)
+        if not np.array_equal(self.cell.q, self._home):
+            self.cell.place(self._home)
         self._q = self._home.copy()
         self._steps = 0
         self._a = np.zeros(6)
         self._last = (None, None)
-        self._task_obs = task_part(task)
+        if task.key is None:
+            self._task_obs = task_part(task)
+        else:                             # a stored or fixed task: its observation part once
+            if task.key not in self._task_obs_cache:
+                self._task_obs_cache[task.key] = task_part(task)
+            self._task_obs = self._task_obs_cache[task.key]
         return self._obs(), self._info_base()
 
     def _info_base(self) -> dict:
@@ -200,7 +231,8 @@ class ViewpointSearchEnv(gym.Env):
                 "cspace_volume_mm3": st["cspace_volume_mm3"],
                 "random_success_probability": st["random_success_probability"],
                 "reachable_share": st["reachable_share"], "textbook_ok": st["textbook_ok"],
-                "task": self.task.kind, "targets": ",".join(f.name for f in self.task.targets)}
+                "task": self.task.kind, "targets": ",".join(f.name for f in self.task.targets),
+                **({k: st[k] for k in ("task_index", "split", "level")} if "task_index" in st else {})}
 
     def _obs(self) -> dict:
         c, m = outcome_vectors(*self._last)
