@@ -1,5 +1,5 @@
 """The ``cspace-gym`` console script. It parses arguments and hands every subcommand to the
-layer that owns it: ``demo`` and ``sample`` to :mod:`cspace_gym`, ``verify`` to :mod:`envs`,
+layer that owns it: ``demo`` and ``sample`` to :mod:`cspace_gym`, ``verify`` and ``tasks`` to :mod:`envs`,
 ``train`` and ``evaluate`` to :mod:`agents`."""
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import argparse
 import sys
 
 from cspace_gym.commands import add_demo, add_sample
-from envs.commands import add_verify
+from envs.commands import add_tasks, add_verify
 from agents.evaluate import add_evaluate
 from agents.train import add_train
 
@@ -18,6 +18,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_demo(sub)
     add_sample(sub)
     add_verify(sub)
+    add_tasks(sub)
     add_train(sub)
     add_evaluate(sub)
     return ap

@@ -189,8 +189,10 @@ def summarise(records: list[dict], budget: int, reference: list[float | None] | 
 
 def evaluate(env_id: str, agent_names: list[str], episodes: int, seed: int = 0, budget: int = 100,
              margins: bool = True, reference: bool = True, progress: bool = True,
-             agent_kwargs: dict[str, dict] | None = None) -> dict:
-    """Run every agent on the same ``episodes`` held-out tasks; the result dict (module doc)."""
+             agent_kwargs: dict[str, dict] | None = None, split: str = "test", tasks: str | None = None) -> dict:
+    """Run every agent on the same ``episodes`` held-out tasks; the result dict (module doc).
+    ``split`` / ``tasks``: the task-bank split and bank file of ids that draw from a bank
+    (:mod:`envs.task_bank`; default the test split of the env's bank)."""
     from tqdm.auto import tqdm
 
     from .base import limit_blas_threads, make_agent
@@ -200,7 +202,7 @@ def evaluate(env_id: str, agent_names: list[str], episodes: int, seed: int = 0, 
 
     if episodes < 1 or budget < 1:
         raise ValueError("episodes and budget must be >= 1")
-    env = make_eval_env(env_id, budget)
+    env = make_eval_env(env_id, budget, split=split, **({"tasks": tasks} if tasks is not None else {}))
     try:
         agents = {name: make_agent(name, env, **(agent_kwargs or {}).get(name, {})) for name in agent_names}
         for a in agents.values():
@@ -229,7 +231,11 @@ def evaluate(env_id: str, agent_names: list[str], episodes: int, seed: int = 0, 
                 bar.update(1)
             bar.set_postfix({n: f"{sum(r['success'] for r in v) / len(v):.2f}" for n, v in recs.items()})
         bar.close()
+        bank = getattr(env.unwrapped, "bank", None)
         result = {"env": env_id, "episodes": episodes, "seeds": [seeds[0], seeds[-1]], "budget": budget,
+                  "split": split if bank is not None else None,
+                  "tasks": None if bank is None else {"source": bank.source, "digest": bank.digest,
+                                                      "pool": int(len(env.unwrapped.task_pool))},
                   "agents": {}}
         for name, agent in agents.items():
             s = summarise(recs[name], budget, ref if ref_agent is not None else None, agent)
@@ -323,6 +329,9 @@ def add_evaluate(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--json", required=True, help="output JSON path")
     p.add_argument("--plot", default=None, help="output PNG: success rate against evaluation budget")
     p.add_argument("--no-margins", action="store_true", help="skip the margin of successful poses")
+    p.add_argument("--split", choices=("train", "validation", "test", "all"), default="test",
+                   help="task-bank split for ids that draw from a bank (default: test)")
+    p.add_argument("--tasks", default=None, metavar="FILE", help="task bank file (default: the env's bank)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_run)
     return p
@@ -339,7 +348,7 @@ def _run(args) -> int:
     if args.env not in gym.registry:
         raise ValueError(f"unknown env id {args.env!r}")
     result = evaluate(args.env, names, args.episodes, args.seed, args.budget, margins=not args.no_margins,
-                      progress=not args.no_progress)
+                      progress=not args.no_progress, split=args.split, tasks=args.tasks)
     print(table(result))
     write_json(result, args.json)
     print(f"wrote {args.json}")

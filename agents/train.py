@@ -88,14 +88,15 @@ class TrainConfig:
 
 
 # ---------------------------------------------------------------------------- envs
-def _make_env(env_id: str, horizon: int):
-    """Module-level factory (picklable for subprocess workers)."""
+def _make_env(env_id: str, horizon: int, split: str = "train"):
+    """Module-level factory (picklable for subprocess workers). ``split``: the task-bank split
+    the env draws from (``envs.task_bank``; ignored by ids without a bank)."""
     import gymnasium as gym
     from stable_baselines3.common.monitor import Monitor
 
     import envs  # noqa: F401  (registers the ids in the worker)
 
-    return Monitor(gym.make(env_id, horizon=horizon))
+    return Monitor(gym.make(env_id, horizon=horizon, split=split))
 
 
 def make_vec(cfg: TrainConfig, resume_count: int):
@@ -274,7 +275,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         state["resume_count"] = int(prev.get("resume_count", 0)) + 1
     state.update(algo=cfg.algo, env=cfg.env, horizon=cfg.horizon)
     venv = make_vec(cfg, state["resume_count"])
-    eval_env = gym.make(cfg.env, horizon=cfg.horizon)
+    eval_env = gym.make(cfg.env, horizon=cfg.horizon, split="validation")   # never the test split
     try:
         if resume:
             cls = sb3.PPO if cfg.algo == "ppo" else sb3.SAC

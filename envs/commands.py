@@ -1,4 +1,4 @@
-"""Command-line entry points owned by the simulation layer: ``verify``. Parsing is light;
+"""Command-line entry points owned by the simulation layer: ``verify``, ``tasks``. Parsing is light;
 pybullet is imported only when the command runs."""
 from __future__ import annotations
 
@@ -18,3 +18,54 @@ def _run(args: argparse.Namespace) -> int:
     from .verify import run_verify_command
 
     return run_verify_command(args)
+
+
+def add_tasks(sub: argparse._SubParsersAction) -> None:
+    """``cspace-gym tasks build|info``: task banks (:mod:`envs.task_bank`)."""
+    p = sub.add_parser("tasks", help="build or inspect a task bank (randomised tasks, splits, levels)")
+    tsub = p.add_subparsers(dest="tasks_command", required=True)
+    b = tsub.add_parser("build", help="draw, measure and store randomised tasks in one versioned file")
+    b.add_argument("--family", default="randomised",
+                   help="randomised | multi | cluttered | cluttered-multi | graded (default: randomised)")
+    b.add_argument("--multi", action="store_true", help="several features at once (randomised -> multi, "
+                                                        "cluttered -> cluttered-multi)")
+    b.add_argument("--n", type=int, required=True, help="number of tasks")
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--scene", default="comet", help="base scene (default: comet)")
+    b.add_argument("--out", required=True, help="bank file to write (.npz)")
+    b.add_argument("--time-budget", type=float, default=3600.0, metavar="S",
+                   help="stop with an error after S seconds (default: 3600)")
+    b.add_argument("--no-progress", action="store_true")
+    b.set_defaults(func=_run_tasks_build)
+    i = tsub.add_parser("info", help="counts per level and split of a bank (JSON)")
+    i.add_argument("file", help="bank file, or 'default'")
+    i.set_defaults(func=_run_tasks_info)
+
+
+def _run_tasks_build(args: argparse.Namespace) -> int:
+    import json
+    import time
+    from pathlib import Path
+
+    from .task_bank import build_bank
+
+    out = Path(args.out)
+    if out.exists() and out.is_dir():
+        raise ValueError(f"--out {out}: is a directory")
+    t = time.perf_counter()
+    bank = build_bank(args.family, args.n, args.seed, multi=args.multi, scene=args.scene,
+                      progress=not args.no_progress, time_budget_s=args.time_budget)
+    bank.save(out)
+    summary = {k: v for k, v in bank.summary().items() if k in ("n", "family", "seed", "levels")}
+    summary["build_s"] = round(time.perf_counter() - t, 1)
+    print(json.dumps({"out": str(out), **summary}, indent=1))
+    return 0
+
+
+def _run_tasks_info(args: argparse.Namespace) -> int:
+    import json
+
+    from .task_bank import resolve_bank
+
+    print(json.dumps(resolve_bank(args.file).summary(), indent=1))
+    return 0

@@ -145,6 +145,11 @@ class ViewpointSearchEnv(gym.Env):
         if len(self._pool) == 0:
             raise ValueError(f"task bank {self.bank.source}: no tasks in split {split!r} and level {level!r}")
 
+    @property
+    def task_pool(self) -> np.ndarray | None:
+        """Indices of the bank tasks reset draws from (its split and level), or None."""
+        return None if self._pool is None else self._pool.copy()
+
     # ------------------------------------------------------------------ scene / cell
     def _load_scene(self, scene):
         self.base = base_scene(self.task_kind, scene)
