@@ -29,10 +29,13 @@ def add_tasks(sub: argparse._SubParsersAction) -> None:
                    help="randomised | multi | cluttered | cluttered-multi | graded (default: randomised)")
     b.add_argument("--multi", action="store_true", help="several features at once (randomised -> multi, "
                                                         "cluttered -> cluttered-multi)")
-    b.add_argument("--n", type=int, required=True, help="number of tasks")
+    b.add_argument("--default", action="store_true",
+                   help="build the default bank into the user cache directory (ignores --family/--n/--seed/--out)")
+    b.add_argument("--n", type=int, default=None, help="number of tasks")
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--scene", default="comet", help="base scene (default: comet)")
-    b.add_argument("--out", required=True, help="bank file to write (.npz)")
+    b.add_argument("--out", default=None, help="bank file to write (.npz)")
+    b.add_argument("--workers", type=int, default=1, help="processes measuring tasks (default: 1)")
     b.add_argument("--time-budget", type=float, default=3600.0, metavar="S",
                    help="stop with an error after S seconds (default: 3600)")
     b.add_argument("--no-progress", action="store_true")
@@ -47,14 +50,22 @@ def _run_tasks_build(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from .task_bank import build_bank
+    from .task_bank import build_bank, default_bank, default_bank_path
 
+    if args.default:
+        t = time.perf_counter()
+        bank = default_bank(progress=not args.no_progress, workers=args.workers)
+        print(json.dumps({"out": str(default_bank_path()), "build_s": round(time.perf_counter() - t, 1),
+                          "levels": bank.summary()["levels"]}, indent=1))
+        return 0
+    if args.n is None or args.out is None:
+        raise ValueError("--n and --out are required (or --default)")
     out = Path(args.out)
     if out.exists() and out.is_dir():
         raise ValueError(f"--out {out}: is a directory")
     t = time.perf_counter()
     bank = build_bank(args.family, args.n, args.seed, multi=args.multi, scene=args.scene,
-                      progress=not args.no_progress, time_budget_s=args.time_budget)
+                      progress=not args.no_progress, time_budget_s=args.time_budget, workers=args.workers)
     bank.save(out)
     summary = {k: v for k, v in bank.summary().items() if k in ("n", "family", "seed", "levels")}
     summary["build_s"] = round(time.perf_counter() - t, 1)

@@ -43,8 +43,9 @@ Splits (:func:`split_of`)
 Default bank (:func:`default_bank`)
     Built on first use into the user cache directory (``$CSPACE_GYM_CACHE``, else
     ``$XDG_CACHE_HOME/cspace-gym``, else ``~/.cache/cspace-gym``), family ``graded``,
-    :data:`DEFAULT_N` tasks, seed 0, with a progress bar; a lock file serialises concurrent
-    first uses. Measured build time: see the README (task bank section).
+    :data:`DEFAULT_N` tasks (``$CSPACE_GYM_DEFAULT_N`` overrides: the test suite uses a small
+    one), seed 0, with a progress bar; a lock file serialises concurrent first uses.
+    ``cspace-gym tasks build --default --workers 2`` builds it ahead, on both cores. Measured build time: see the README (task bank section).
 """
 from __future__ import annotations
 
@@ -79,7 +80,11 @@ GRADED = (("randomised", 0.3), ("multi", 0.1), ("cluttered", 0.2), ("cluttered-m
 FAMILY_NAMES = (*FAMILIES, "graded")
 DEFAULT_FAMILY, DEFAULT_N, DEFAULT_SEED = "graded", 900, 0
 CACHE_ENV = "CSPACE_GYM_CACHE"
+#: Overrides the default bank's size (tests and quick tries: a smaller default bank).
+DEFAULT_N_ENV = "CSPACE_GYM_DEFAULT_N"
 MAX_ATTEMPTS = 50
+#: Tasks per unit of work of a build (one progress-bar update).
+BUILD_CHUNK = 8
 MAX_F, MAX_O = 3, 4
 _KIND = {"planar": 0, "convex": 1, "concave": 2}
 _KIND_NAME = {v: k for k, v in _KIND.items()}
@@ -288,18 +293,59 @@ def _progress(total: int, enabled: bool, desc: str):
 
 
 def build_bank(family: str = DEFAULT_FAMILY, n: int = DEFAULT_N, seed: int = 0, multi: bool = False,
-               scene: str = "comet", progress: bool = True, time_budget_s: float | None = None) -> TaskBank:
+               scene: str = "comet", progress: bool = True, time_budget_s: float | None = None,
+               workers: int = 1) -> TaskBank:
     """Draw and measure ``n`` solvable tasks of ``family`` (``multi``: the family's
     several-features variant, e.g. randomised -> multi) with a progress bar.
 
-    ``time_budget_s``: stop with a ``RuntimeError`` (saying how far it got) once exceeded."""
+    ``workers`` > 1 measures chunks of tasks in that many processes (each task depends only on
+    (seed, index), so the bank is the same). ``time_budget_s``: stop with a ``RuntimeError``
+    (saying how far it got) once exceeded."""
     _check_choice("family", family, FAMILY_NAMES)
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"n must be an integer >= 1 (tasks), got {n!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    for what, v, lo in (("n", n, 1), ("seed", seed, 0), ("workers", workers, 1)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+            raise ValueError(f"{what} must be an integer >= {lo}, got {v!r}")
     if multi:
         family = {"randomised": "multi", "cluttered": "cluttered-multi"}.get(family, family)
+    base_scene("randomised", scene)                      # a bad scene fails here, before any work
+    arrays = {k: np.zeros((n, *shape), dtype) for k, (dtype, shape) in FIELDS.items()}
+    arrays["feature_kind"][:] = -1
+    t0 = time.perf_counter()
+    chunks = [list(range(i, min(i + BUILD_CHUNK, n))) for i in range(0, n, BUILD_CHUNK)]
+    pool = None
+    if workers > 1 and len(chunks) > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=multiprocessing.get_context("spawn"))
+        results = (f.result() for f in [pool.submit(_build_chunk, family, int(seed), scene, c) for c in chunks])
+    else:
+        results = (_build_chunk(family, int(seed), scene, c) for c in chunks)
+    done = 0
+    try:
+        with _progress(n, progress, f"tasks build {family}") as bar:
+            for rows in results:
+                for i, row in rows:
+                    for k, v in row.items():
+                        arrays[k][i] = v
+                done += len(rows)
+                bar.update(len(rows))
+                if time_budget_s is not None and time.perf_counter() - t0 > time_budget_s and done < n:
+                    raise RuntimeError(f"tasks build: time budget {time_budget_s:.0f} s exceeded after "
+                                       f"{done} of {n} tasks; build fewer tasks or raise the budget")
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
+    meta = {"family": family, "seed": int(seed), "base_scene": scene, "families": list(FAMILIES),
+            "graded": [list(g) for g in GRADED] if family == "graded" else None,
+            "mc_samples": MC_SAMPLES, "mc_samples_fine": MC_SAMPLES_FINE, "level_bounds": list(LEVEL_BOUNDS),
+            "split_cuts": list(SPLIT_CUTS), "generator_version": GENERATOR_VERSION}
+    return TaskBank(arrays, meta)
+
+
+def _build_chunk(family: str, seed: int, scene: str, indices: list) -> list:
+    """Draw and measure tasks ``indices`` (one cell for the reachability checks); the rows of
+    :data:`FIELDS` per task. Module level: run in worker processes too."""
     from dataclasses import replace
 
     from .cell import Cell
@@ -307,79 +353,79 @@ def build_bank(family: str = DEFAULT_FAMILY, n: int = DEFAULT_N, seed: int = 0, 
     base = base_scene("randomised", scene)
     fams = list(FAMILIES)
     cell = Cell(replace(base, features=(), occluders=()))
-    arrays = {k: np.zeros((n, *shape), dtype) for k, (dtype, shape) in FIELDS.items()}
-    arrays["feature_kind"][:] = -1
-    t0 = time.perf_counter()
 
     def reachable(T):
         return bool(cell.solve_ik(T, max_solutions=1))
 
+    out = []
     try:
-        with _progress(n, progress, f"tasks build {family}") as bar:
-            for i in range(n):
-                for attempt in range(MAX_ATTEMPTS):
-                    rng = np.random.default_rng(np.random.SeedSequence([int(seed), i, attempt]))
-                    fam = family
-                    if family == "graded":
-                        names, w = zip(*GRADED)
-                        fam = names[int(rng.choice(len(names), p=np.array(w) / sum(w)))]
-                    task = randomised_task(base, rng, family=FAMILIES[fam])
-                    added = [cell.add_box(name, half, pose) for name, half, pose, _ in task.boxes]
-                    try:
-                        st = _measure(task, reachable)
-                    finally:
-                        for name in added:
-                            cell.remove(name)
-                    if st["solvable"]:
-                        break
-                else:
-                    raise RuntimeError(f"tasks build: task {i} unsolvable in {MAX_ATTEMPTS} draws")
-                _store(arrays, i, task, st, attempt, fams.index(fam), split_of(seed, i))
-                bar.update(1)
-                if time_budget_s is not None and time.perf_counter() - t0 > time_budget_s:
-                    raise RuntimeError(f"tasks build: time budget {time_budget_s:.0f} s exceeded after "
-                                       f"{i + 1} of {n} tasks; build fewer tasks or raise the budget")
+        for i in indices:
+            for attempt in range(MAX_ATTEMPTS):
+                rng = np.random.default_rng(np.random.SeedSequence([seed, i, attempt]))
+                fam = family
+                if family == "graded":
+                    names, w = zip(*GRADED)
+                    fam = names[int(rng.choice(len(names), p=np.array(w) / sum(w)))]
+                task = randomised_task(base, rng, family=FAMILIES[fam])
+                cell.set_task_boxes(task.boxes)
+                st = _measure(task, reachable)
+                if st["solvable"]:
+                    break
+            else:
+                raise RuntimeError(f"tasks build: task {i} unsolvable in {MAX_ATTEMPTS} draws")
+            out.append((i, _row(task, st, attempt, fams.index(fam), split_of(seed, i))))
     finally:
         cell.close()
-    meta = {"family": family, "seed": int(seed), "base_scene": scene, "families": fams,
-            "graded": [list(g) for g in GRADED] if family == "graded" else None,
-            "mc_samples": MC_SAMPLES, "mc_samples_fine": MC_SAMPLES_FINE, "level_bounds": list(LEVEL_BOUNDS),
-            "split_cuts": list(SPLIT_CUTS), "generator_version": GENERATOR_VERSION}
-    return TaskBank(arrays, meta)
+    return out
 
 
-def _store(arrays: dict, i: int, task: Task, st: dict, attempt: int, fam: int, split: str) -> None:
-    a = arrays
-    a["attempt"][i], a["family"][i], a["mc_seed"][i] = attempt, fam, task.mc_seed
-    a["n_features"][i] = len(task.targets)
+def _row(task: Task, st: dict, attempt: int, fam: int, split: str) -> dict:
+    """The :data:`FIELDS` values of one task."""
+    r = {k: np.zeros(shape, dtype) for k, (dtype, shape) in FIELDS.items()}
+    r["feature_kind"][:] = -1
+    r["attempt"], r["family"], r["mc_seed"] = attempt, fam, task.mc_seed
+    r["n_features"] = len(task.targets)
     for j, f in enumerate(task.targets):
-        a["feature_pose"][i, j] = f.pose
-        a["feature_length"][i, j], a["feature_height"][i, j] = f.length, f.height
-        a["feature_kind"][i, j] = _KIND[f.kind]
+        r["feature_pose"][j] = f.pose
+        r["feature_length"][j], r["feature_height"][j] = f.length, f.height
+        r["feature_kind"][j] = _KIND[f.kind]
     occ = [b for b in task.boxes if b[3] is None]
-    a["n_occluders"][i] = len(occ)
+    r["n_occluders"] = len(occ)
     for j, (_, half, pose, _) in enumerate(occ):
-        a["occluder_size"][i, j], a["occluder_pose"][i, j] = 2 * np.asarray(half), pose
-    a["tilt"][i], a["alpha_range"][i] = task.action_map.tilt_max, task.action_map.alpha_range
-    a["p"][i], a["p_se"][i] = st["random_success_probability"], st["random_success_probability_se"]
-    a["mc_samples"][i], a["cspace_volume_mm3"][i] = st["mc_samples"], st["cspace_volume_mm3"]
-    a["reachable_share"][i], a["reach_tested"][i] = st["reachable_share"], st["reach_tested"]
-    a["textbook_ok"][i] = st["textbook_ok"]
-    a["level"][i] = LEVELS.index(level_of(st["random_success_probability"]))
-    a["split"][i] = SPLITS.index(split)
+        r["occluder_size"][j], r["occluder_pose"][j] = 2 * np.asarray(half), pose
+    r["tilt"], r["alpha_range"] = task.action_map.tilt_max, task.action_map.alpha_range
+    r["p"], r["p_se"] = st["random_success_probability"], st["random_success_probability_se"]
+    r["mc_samples"], r["cspace_volume_mm3"] = st["mc_samples"], st["cspace_volume_mm3"]
+    r["reachable_share"], r["reach_tested"] = st["reachable_share"], st["reach_tested"]
+    r["textbook_ok"] = st["textbook_ok"]
+    r["level"] = LEVELS.index(level_of(st["random_success_probability"]))
+    r["split"] = SPLITS.index(split)
     v = np.asarray(st["valid_actions"], float).reshape(-1, 6)
-    a["n_valid"][i] = len(v)
-    a["valid_actions"][i, :len(v)] = v
+    r["n_valid"] = len(v)
+    r["valid_actions"][:len(v)] = v
+    return r
 
 
 # ---------------------------------------------------------------------------- default bank
-def default_bank_path(family: str = DEFAULT_FAMILY, n: int = DEFAULT_N, seed: int = DEFAULT_SEED) -> Path:
+def default_size() -> int:
+    """Tasks in the default bank: :data:`DEFAULT_N`, or ``$CSPACE_GYM_DEFAULT_N``."""
+    raw = os.environ.get(DEFAULT_N_ENV)
+    if not raw:
+        return DEFAULT_N
+    if not raw.isdigit() or int(raw) < 1:
+        raise ValueError(f"${DEFAULT_N_ENV} must be a positive integer (tasks), got {raw!r}")
+    return int(raw)
+
+
+def default_bank_path(family: str = DEFAULT_FAMILY, n: int | None = None, seed: int = DEFAULT_SEED) -> Path:
+    n = default_size() if n is None else n
     return cache_dir() / f"bank-f{FORMAT_VERSION}-g{GENERATOR_VERSION}-{family}-n{n}-seed{seed}.npz"
 
 
-def default_bank(family: str = DEFAULT_FAMILY, n: int = DEFAULT_N, seed: int = DEFAULT_SEED,
-                 progress: bool = True) -> TaskBank:
+def default_bank(family: str = DEFAULT_FAMILY, n: int | None = None, seed: int = DEFAULT_SEED,
+                 progress: bool = True, workers: int = 1) -> TaskBank:
     """The default bank, built into :func:`cache_dir` on first use (see the module doc)."""
+    n = default_size() if n is None else n
     path = default_bank_path(family, n, seed)
     if path.is_file():
         return TaskBank.load(path)
@@ -389,7 +435,7 @@ def default_bank(family: str = DEFAULT_FAMILY, n: int = DEFAULT_N, seed: int = D
         if not path.is_file():
             print(f"cspace-gym: building the default task bank ({n} {family} tasks, seed {seed}) into {path}; "
                   "this happens once", file=sys.stderr)
-            build_bank(family, n, seed, progress=progress).save(path)
+            build_bank(family, n, seed, progress=progress, workers=workers).save(path)
     return TaskBank.load(path)
 
 
