@@ -187,11 +187,12 @@ _UNIT_BOXES: dict = {}
 
 
 def _unit_box(name: str, ext: np.ndarray):
-    """A box occluder body at the origin (validated by ``make_body`` once per name and size)."""
-    key = (name, tuple(float(e) for e in ext))
+    """A box occluder body named ``name`` at the origin (validated by ``make_body`` once per
+    size: the first validation of a size costs tens of milliseconds)."""
+    key = tuple(float(e) for e in ext)
     if key not in _UNIT_BOXES:
-        _UNIT_BOXES[key] = make_body(name, box_mesh(np.asarray(ext, float)))
-    return _UNIT_BOXES[key]
+        _UNIT_BOXES[key] = make_body("box", box_mesh(np.asarray(ext, float)))
+    return replace(_UNIT_BOXES[key], name=name)
 
 
 def task_from_parts(base, features, occluders, tilt: float, alpha_range: float, mc_seed: int,

@@ -44,3 +44,15 @@ def f1():
 @pytest.fixture(scope="session")
 def f1_pocket():
     return Feature.from_euler("f1*", [0, 0, 0], length=50.0, height=30.0, kind="concave")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def small_default_task_bank(tmp_path_factory):
+    """The level ids draw from the default task bank (envs/task_bank.py), built on first use
+    into the user cache directory: the suite uses a small one (24 tasks) in a temporary cache
+    directory instead of the user's cache and the full default size."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("CSPACE_GYM_CACHE", str(tmp_path_factory.mktemp("cspace-gym-cache")))
+    mp.setenv("CSPACE_GYM_DEFAULT_N", "24")
+    yield
+    mp.undo()
