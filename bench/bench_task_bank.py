@@ -3,8 +3,9 @@ draws and measures a fresh task, and the bank's build rate.
 
 Reset times are means over ``--resets`` calls of ``env.reset(seed=k)``, each after one step
 (a random action, so that the robot has moved as in a real episode). ``bank, warm``: every
-task of the pool has been drawn once before (its analytic check is cached with the task, as in
-any run longer than one pass over the pool); ``bank, first draw``: a fresh bank object, so
+task of the pool has been drawn before (its analytic check is cached with the task, and the
+cell holds a pybullet body of every box size, as in any run longer than a few passes over the
+pool); ``bank, first draw``: a fresh bank object, so
 every reset rebuilds its task from the file's arrays. Every figure is also given as a ratio to
 a fixed numpy workload timed in the same run (``bench/timing.py``), because the machine is
 noisy and shared.
@@ -61,6 +62,8 @@ def main() -> None:
     out["first_draw_task_ms"] = 1e3 * (time.perf_counter() - t) / min(len(pool), 100)
     for i in pool:
         env.unwrapped.bank.task(i).check                     # noqa: B018  warm every task of the pool
+    for k in range(2 * len(pool)):                           # and the cell's bodies of every box size
+        env.reset(seed=10_000 + k)
     out["bank_reset_warm_ms"] = reset_ms(env, args.resets, 1000)
     env.close()
 

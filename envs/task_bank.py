@@ -67,7 +67,7 @@ from .tasks import FAMILIES, REACH_SAMPLES, Task, base_scene, randomised_task, t
 
 FORMAT_VERSION = 1
 #: Bumped whenever the generator or the statistics change what a given (family, seed) produces.
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 LEVELS = ("easy", "medium", "hard")
 #: p bounds of the levels: easy p >= 0.2, medium 0.02 <= p < 0.2, hard p < 0.02.
 LEVEL_BOUNDS = (0.2, 0.02)

@@ -105,7 +105,10 @@ class Task:
     features and occluders are the task's); ``targets``: the features to acquire;
     ``action_map``: the action region; ``check``: the analytic joint C-space check of poses;
     ``stats``: :func:`task_statistics`; ``boxes``: cell bodies a randomised task adds,
-    ``(name, half_extents_mm, pose_mm, feature)``; ``key``: identifies a fixed task (its check
+    ``(name, half_extents_mm, pose_mm, feature)``; ``check_bodies``: bodies the check sees as
+    occluders beyond the scene's (the feature patches of several features: each patch is a
+    real body in the cell and can hide another feature's points; a feature's own patch never
+    hides it, by the carrying rule of the occlusion test); ``key``: identifies a fixed task (its check
     and statistics are cached by the env); ``mc_seed``: seeds the statistics."""
 
     kind: str
@@ -117,12 +120,18 @@ class Task:
     boxes: tuple = ()
     stats: dict = field(default_factory=dict)
     family: str | None = None
+    check_bodies: tuple = ()
     _check: AnalyticCheck | None = field(default=None, repr=False)
 
     @property
     def check(self) -> AnalyticCheck:
+        """The analytic check of the task's scene, with ``check_bodies`` (the feature patches
+        of a several-feature randomised task) among the occluders."""
         if self._check is None:
-            self._check = AnalyticCheck(self.scene, self.targets)
+            scene = self.scene
+            if self.check_bodies:
+                scene = replace(scene, occluders=(*scene.occluders, *self.check_bodies))
+            self._check = AnalyticCheck(scene, self.targets)
         return self._check
 
     @property
@@ -219,11 +228,15 @@ def task_from_parts(base, features, occluders, tilt: float, alpha_range: float, 
         ext = np.asarray(ext, float)
         occ.append(_unit_box(f"o{k + 1}", ext).transformed(T))
         boxes.append((f"occluder:o{k + 1}", ext / 2, np.asarray(T, float), None))
+    patches = []
     for f in feats:
         half, T = feature_patch(f)
         boxes.append((f"feature:{f.name}", half, T, f.name))
+        if len(feats) > 1:
+            patches.append(_unit_box(f"patch:{f.name}", 2 * half).transformed(T))
     scene = replace(scene, occluders=tuple(occ))
-    return Task("randomised", scene, feats, amap, key, int(mc_seed), tuple(boxes), family=family)
+    return Task("randomised", scene, feats, amap, key, int(mc_seed), tuple(boxes), family=family,
+                check_bodies=tuple(patches))
 
 
 def randomised_task(base, rng: np.random.Generator, multi: bool = False, family: Family | None = None) -> Task:
