@@ -358,6 +358,7 @@ def _build_chunk(family: str, seed: int, scene: str, indices: list) -> list:
         return bool(cell.solve_ik(T, max_solutions=1))
 
     out = []
+    i = None
     try:
         for i in indices:
             for attempt in range(MAX_ATTEMPTS):
@@ -374,6 +375,8 @@ def _build_chunk(family: str, seed: int, scene: str, indices: list) -> list:
             else:
                 raise RuntimeError(f"tasks build: task {i} unsolvable in {MAX_ATTEMPTS} draws")
             out.append((i, _row(task, st, attempt, fams.index(fam), split_of(seed, i))))
+    except Exception as exc:     # one picklable error that names the task (worker processes)
+        raise RuntimeError(f"tasks build: task {i}: {type(exc).__name__}: {exc}") from None
     finally:
         cell.close()
     return out
