@@ -14,6 +14,11 @@ Seeds (held-out evaluation, see :mod:`agents.evaluate`)
     ``cspace-gym evaluate`` uses ``TEST_SEED_BASE + k`` (2 * 10^6 + k): three disjoint ranges.
     torch and the algorithm are seeded with S.
 
+Task-bank splits (ids that draw from a bank, :mod:`envs.task_bank`)
+    Training envs draw from the bank's ``train`` split only, the periodic evaluation from its
+    ``validation`` split; ``cspace-gym evaluate`` uses the ``test`` split: no test task is ever
+    drawn in training (tested).
+
 Periodic evaluation
     Every ``--eval-every`` steps the deterministic policy plays ``--eval-episodes`` episodes of a
     separate env (``--horizon`` steps per episode, default 20); success rate (Wilson 95 % interval),
@@ -93,6 +98,9 @@ class TrainConfig:
     device: str = _setting("cpu", "torch device")
     torch_threads: int = _setting(1, "torch intra-op threads (the BLAS libraries get 1)")
     horizon: int = _setting(20, "env steps per episode (1: learn to place the sensor in one shot)", fixed=True)
+    confirm: str = _setting("render", "success confirmation of the training envs (analytic: no rendering, "
+                            "the fast mode); the periodic evaluation always renders",
+                            choices=("render", "analytic"), fixed=True)
 
     def validate(self) -> None:
         for f in fields(self):
@@ -161,7 +169,7 @@ def _jsonable(v):
 
 
 # ---------------------------------------------------------------------------- envs
-def _make_env(env_id: str, horizon: int, split: str = "train"):
+def _make_env(env_id: str, horizon: int, split: str = "train", confirm: str = "render"):
     """Module-level factory (picklable for subprocess workers). ``split``: the task-bank split
     the env draws from (``envs.task_bank``; ignored by ids without a bank)."""
     import gymnasium as gym
@@ -169,7 +177,7 @@ def _make_env(env_id: str, horizon: int, split: str = "train"):
 
     import envs  # noqa: F401  (registers the ids in the worker)
 
-    return Monitor(gym.make(env_id, horizon=horizon, split=split))
+    return Monitor(gym.make(env_id, horizon=horizon, split=split, confirm=confirm))
 
 
 def make_vec(cfg: TrainConfig, resume_count: int):
@@ -177,7 +185,7 @@ def make_vec(cfg: TrainConfig, resume_count: int):
 
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    fns = [partial(_make_env, cfg.env, cfg.horizon) for _ in range(cfg.n_envs)]
+    fns = [partial(_make_env, cfg.env, cfg.horizon, "train", cfg.confirm) for _ in range(cfg.n_envs)]
     use_sub = cfg.vec == "subproc" or (cfg.vec == "auto" and cfg.n_envs > 1)
     venv = SubprocVecEnv(fns, start_method="forkserver") if use_sub else DummyVecEnv(fns)
     base = train_seed(cfg.seed, resume_count)
