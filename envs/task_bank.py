@@ -29,8 +29,8 @@ Building (:func:`build_bank`)
 Monte-Carlo p and levels
     p (the share of uniform actions whose pose is in the joint C-space) is estimated from
     :data:`MC_SAMPLES` actions; when it lies within 3 standard errors of a level bound it is
-    re-estimated from :data:`MC_SAMPLES_FINE` actions (standard error at p = 0.02: 0.0022 with
-    4096, 0.0011 with 16384; at p = 0.2: 0.0063 / 0.0031). Level (:data:`LEVELS`): easy p >= 0.2,
+    re-estimated from :data:`MC_SAMPLES_FINE` actions (standard error at p = 0.02: 0.0031 with
+    2048, 0.0015 with 8192; at p = 0.2: 0.0088 / 0.0044). Level (:data:`LEVELS`): easy p >= 0.2,
     medium 0.02 <= p < 0.2, hard p < 0.02. The one-step success of a random action is p times
     the reachable share (IK and collision) confirmed by rendering: p is its analytic part.
 
@@ -73,12 +73,12 @@ LEVELS = ("easy", "medium", "hard")
 LEVEL_BOUNDS = (0.2, 0.02)
 SPLITS = ("train", "validation", "test")
 SPLIT_CUTS = (0.7, 0.85)
-MC_SAMPLES = 4096
-MC_SAMPLES_FINE = 16384
+MC_SAMPLES = 2048
+MC_SAMPLES_FINE = 8192
 #: Sub-families of the ``graded`` family and their weights (measured to populate every level).
 GRADED = (("randomised", 0.3), ("multi", 0.1), ("cluttered", 0.2), ("cluttered-multi", 0.4))
 FAMILY_NAMES = (*FAMILIES, "graded")
-DEFAULT_FAMILY, DEFAULT_N, DEFAULT_SEED = "graded", 900, 0
+DEFAULT_FAMILY, DEFAULT_N, DEFAULT_SEED = "graded", 600, 0
 CACHE_ENV = "CSPACE_GYM_CACHE"
 #: Overrides the default bank's size (tests and quick tries: a smaller default bank).
 DEFAULT_N_ENV = "CSPACE_GYM_DEFAULT_N"
