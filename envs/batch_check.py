@@ -1,0 +1,364 @@
+"""The analytic check of N poses of N *different* tasks in one pass (the vector env's hot path).
+
+:class:`BatchCheck` holds one slot per sub-env. :meth:`BatchCheck.set_task` packs a task's
+:class:`envs.analytic.AnalyticCheck` into its slot; :meth:`BatchCheck.margins` evaluates pose
+``i`` against slot ``i`` for every ``i`` at once and returns exactly the margins that the
+slot's own ``AnalyticCheck.margins`` gives (same keys, same order; equal to 1e-9, tested on
+random poses of every id in ``tests/test_batch_check.py``).
+
+Padding
+    Slots are padded to common shapes -- surface points (N, K), normals (N, F), frustum and
+    depth-limit rows per device (N, D, R), occlusion pairs (N, Q) and facets per pair (N, Q, Fc)
+    -- by *repeating* an existing entry of the same slot (the last point, row, pair or facet),
+    never with sentinels: every reduction here is a min or a max, which a repeated entry does
+    not change, so padded and unpadded slots give bit-identical reductions and no inf/NaN
+    arithmetic appears. The capacities grow when a task needs more (the arrays are rebuilt).
+
+Per pose and device (world pose ``T = P T_rd`` of device d, points ``y = (g - o) R`` in d's frame):
+
+``frustum[d]`` / ``depth[d]`` / ``kinematic[d]``
+    ``min (b - A y)`` over points and rows of d's frustum (C1/C3) / depth limits (C5); the
+    kinematic error box (C4) lowers every row by its support ``|A R_rd^T| e``;
+``incidence[d]``
+    max incidence minus the largest incidence angle over the targets (C2,
+    :func:`cspace_gym.transforms.incidence_angle`);
+``occlusion[d]``
+    the signed margin of :class:`cspace_gym.spaces.occlusion_check.OcclusionTest` over every
+    (surface point, convex piece) pair of the slot (C6, exact): a segment ``[g, o]`` that misses
+    the piece's bounding sphere gets its clearance from the sphere, the others minus the maximum
+    of the lower envelope of the facet depths along the segment
+    (:func:`envelope_max`, computed only for those);
+``workspace``
+    :meth:`cspace_gym.spaces.workspace.ShellRegion.margin` of the pose's position (C8), one call
+    per distinct shell; other workspace kinds fall back to the slot's own check.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cspace_gym.spaces.workspace import ShellRegion
+from cspace_gym.transforms import incidence_angle
+
+from .analytic import AnalyticCheck
+
+
+
+def envelope_max(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """``max_{t in [0, 1]} min_f (num_f - t den_f)`` over the FIRST axis of (F, k) arrays, exactly.
+
+    The lower envelope of the facet depths along a segment is concave and piecewise linear, so
+    its maximum is found by walking it from t = 0 (a simplex pivot per kink): the active line
+    ``a`` (smallest depth, and among ties the one falling fastest) is followed while it rises
+    (``den_a < 0``) until the first line falling faster crosses it; the walk stops where the new
+    active line falls or at t = 1. Each pivot is O(F) and strictly increases ``den_a``, so at
+    most F pivots (almost always none: a segment from a surface point stops at t = 0). Same
+    value as the O(F^2) all-pairs form of :class:`cspace_gym.spaces.occlusion_check.OcclusionTest`
+    (tested). Facets first: numpy reduces across rows much faster than along short rows."""
+    num = np.ascontiguousarray(num, float)
+    den = np.ascontiguousarray(den, float)
+    m0 = num.min(axis=0)
+    d_act = np.where(num <= m0, den, -np.inf).max(axis=0)   # fastest-falling active line at t = 0
+    out = m0.copy()                                   # d_act >= 0: the envelope falls from t = 0
+    idx = np.flatnonzero(d_act < 0)
+    if not len(idx):
+        return out
+    n_, d_ = num[:, idx].T, den[:, idx].T             # the few rising ones, (k', F)
+    r = np.arange(len(idx))
+    a = np.argmax(np.where(n_ <= m0[idx, None], d_, -np.inf), axis=1)
+    t = np.zeros(len(idx))
+    while len(idx):
+        na, da = n_[r, a], d_[r, a]
+        steeper = d_ > da[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tf = np.where(steeper, (n_ - na[:, None]) / (d_ - da[:, None]), np.inf)
+        tf = np.maximum(tf, t[:, None])               # rounding never walks back
+        t_next = tf.min(axis=1)
+        end = t_next >= 1.0                           # no kink before t = 1: the end point
+        out[idx[end]] = (na - da)[end]
+        b = np.argmax(np.where(tf <= t_next[:, None], d_, -np.inf), axis=1)
+        top = ~end & (d_[r, b] >= 0)                  # the new active line falls: the maximum
+        out[idx[top]] = (na - t_next * da)[top]
+        go = ~end & ~top
+        idx, a, t, n_, d_ = idx[go], b[go], t_next[go], n_[go], d_[go]
+        r = np.arange(len(idx))
+    return out
+
+
+@dataclass(frozen=True)
+class _Packed:
+    """One task's check as arrays (unpadded), built once per :meth:`BatchCheck.set_task`."""
+
+    keys: tuple                      # margin keys, in AnalyticCheck.margins order
+    layout: tuple                    # per device: (name, has_depth, has_kinematic, has_incidence)
+    points: np.ndarray               # (k, 3)
+    normals: np.ndarray              # (f, 3)
+    T_rd: np.ndarray                 # (D, 4, 4)
+    A: list                          # per device (r, 3) frustum rows
+    b: list                          # per device (r,)
+    A2: list                         # per device (r2, 3) depth rows (may be empty)
+    b2: list
+    sup: list                        # per device (r + r2,) kinematic support, or None
+    max_inc: np.ndarray              # (D,) (NaN: none)
+    pair_A: np.ndarray               # (q, Fc, 3) facets per (point, piece) pair
+    pair_num: np.ndarray             # (q, Fc) b - A g
+    pair_G: np.ndarray               # (q, 3) segment starts
+    pair_c: np.ndarray               # (q, 3) bounding sphere centres
+    pair_r: np.ndarray               # (q,) radii
+    buried: bool
+    shell: ShellRegion | None
+    check: AnalyticCheck             # for non-shell workspaces
+
+
+def _pad_rows(x: np.ndarray, n: int, axis: int = 0) -> np.ndarray:
+    """``x`` padded to length ``n`` along ``axis`` by repeating its last entry."""
+    k = x.shape[axis]
+    if k == n:
+        return x
+    idx = np.minimum(np.arange(n), k - 1)
+    return np.take(x, idx, axis=axis)
+
+
+def pack(check: AnalyticCheck) -> _Packed:
+    """The arrays of one task's analytic check (public attributes of ``AnalyticCheck`` and its
+    sensor only)."""
+    sensor = check.sensor
+    kin = sensor.kinematic_error
+    layout, A, b, A2, b2, sup, T_rd, max_inc, keys = [], [], [], [], [], [], [], [], []
+    for name in sensor.device_names:
+        dev = sensor.device(name)
+        Af, bf = dev.frustum.halfspaces
+        Aa, ba = dev.accuracy_halfspaces()
+        T = sensor.device_in_reference(name)
+        s = None
+        if kin is not None:
+            allA = np.vstack([Af, Aa]) if len(Aa) else Af
+            s = np.abs(allA @ T[:3, :3].T) @ np.asarray(kin, float)
+        has = (name, len(Aa) > 0, s is not None, dev.max_incidence is not None)
+        layout.append(has)
+        keys += [f"frustum[{name}]"] + [f"depth[{name}]"] * has[1] + [f"kinematic[{name}]"] * has[2] \
+            + [f"incidence[{name}]"] * has[3]
+        A.append(np.asarray(Af, float))
+        b.append(np.asarray(bf, float))
+        A2.append(np.asarray(Aa, float).reshape(-1, 3))
+        b2.append(np.asarray(ba, float).reshape(-1))
+        sup.append(s)
+        T_rd.append(T)
+        max_inc.append(np.nan if dev.max_incidence is None else float(dev.max_incidence))
+    keys += [f"occlusion[{name}]" for name in sensor.device_names]
+    robot = check.robot
+    shell = None
+    if robot is not None:
+        keys.append("workspace")
+        if robot.workspace[0] == "shell":
+            shell = ShellRegion.from_robot(robot)
+    groups = check.occlusion.groups
+    fc = max((len(g[1]) for g in groups), default=1)
+    pa, pn, pg, pc, pr = [], [], [], [], []
+    for A_g, b_g, G, num0, c, r, _ in groups:
+        P = len(G)
+        pa.append(np.broadcast_to(_pad_rows(A_g, fc), (P, fc, 3)))
+        pn.append(_pad_rows(num0, fc, axis=1))
+        pg.append(G)
+        pc.append(np.broadcast_to(c, (P, 3)))
+        pr.append(np.full(P, r))
+    cat = (lambda xs, shape: np.concatenate(xs) if xs else np.zeros(shape))
+    return _Packed(tuple(keys), tuple(layout), np.asarray(check.points, float), np.asarray(check.normals, float),
+                   np.stack(T_rd), A, b, A2, b2, sup, np.array(max_inc),
+                   cat(pa, (0, fc, 3)), cat(pn, (0, fc)), cat(pg, (0, 3)), cat(pc, (0, 3)), cat(pr, (0,)),
+                   bool(check.occlusion.buried), shell, check)
+
+
+class BatchCheck:
+    """Batched analytic check of ``n`` slots (one task each); see the module doc.
+
+    Arguments:
+        n: number of slots (sub-envs).
+    """
+
+    def __init__(self, n: int):
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"BatchCheck: n must be an integer >= 1, got {n!r}")
+        self.n = int(n)
+        self._slots: list[_Packed | None] = [None] * self.n
+        self._arrays = None              # padded arrays, rebuilt lazily after set_task
+        self._dirty: set[int] = set()
+
+    @property
+    def keys(self) -> tuple:
+        """The margin keys (identical for every slot)."""
+        self._require_full()
+        return self._slots[0].keys
+
+    def set_task(self, i: int, check: AnalyticCheck) -> None:
+        """Put a task's analytic check into slot ``i``. Every slot must have the same sensor
+        layout (devices, which have depth limits / kinematic error / max incidence) and the same
+        robot workspace kind: the sub-envs of one vector env share the base scene."""
+        if not 0 <= i < self.n:
+            raise IndexError(f"BatchCheck: slot {i} outside [0, {self.n})")
+        p = pack(check)
+        for other in self._slots:
+            if other is not None and (other.keys != p.keys or other.layout != p.layout):
+                raise ValueError(f"BatchCheck.set_task: slot {i} has constraints {p.keys}, another slot "
+                                 f"{other.keys}: every sub-env of one vector env must share the sensor layout")
+        self._slots[i] = p
+        self._dirty.add(i)
+
+    def _require_full(self):
+        missing = [i for i, s in enumerate(self._slots) if s is None]
+        if missing:
+            raise RuntimeError(f"BatchCheck: slots {missing[:8]} have no task (call set_task first)")
+
+    # ------------------------------------------------------------------ padding
+    def _capacity(self) -> dict:
+        S = self._slots
+        D = len(S[0].layout)
+        return {"K": max(len(s.points) for s in S), "F": max(len(s.normals) for s in S),
+                "R": max(len(a) for s in S for a in s.A), "R2": max([len(a) for s in S for a in s.A2] + [1]),
+                "Q": max([len(s.pair_G) for s in S] + [1]), "Fc": max(s.pair_A.shape[1] for s in S), "D": D}
+
+    def _alloc(self, cap: dict) -> dict:
+        N, K, F, R, R2, Q, Fc, D = (self.n, cap["K"], cap["F"], cap["R"], cap["R2"], cap["Q"], cap["Fc"], cap["D"])
+        z = np.zeros
+        return {"cap": cap, "points": z((N, K, 3)), "normals": z((N, F, 3)), "T_rd": z((N, D, 4, 4)),
+                "A": z((N, D, R, 3)), "b": z((N, D, R)), "A2": z((N, D, R2, 3)), "b2": z((N, D, R2)),
+                "supA": z((N, D, R)), "supA2": z((N, D, R2)), "max_inc": z((N, D)),
+                "pair_A": z((N, Q, Fc, 3)), "pair_num": z((N, Q, Fc)), "pair_G": z((N, Q, 3)),
+                "pair_c": z((N, Q, 3)), "pair_r": z((N, Q)), "no_pairs": z(N, bool), "buried": z(N, bool)}
+
+    def _fill(self, a: dict, i: int, s: _Packed) -> None:
+        cap = a["cap"]
+        a["points"][i] = _pad_rows(s.points, cap["K"])
+        a["normals"][i] = _pad_rows(s.normals, cap["F"])
+        a["T_rd"][i] = s.T_rd
+        a["max_inc"][i] = s.max_inc
+        for j, (_, has_depth, has_kin, _) in enumerate(s.layout):
+            r = len(s.A[j])
+            a["A"][i, j] = _pad_rows(s.A[j], cap["R"])
+            a["b"][i, j] = _pad_rows(s.b[j], cap["R"])
+            if has_depth:
+                a["A2"][i, j] = _pad_rows(s.A2[j], cap["R2"])
+                a["b2"][i, j] = _pad_rows(s.b2[j], cap["R2"])
+            if has_kin:
+                a["supA"][i, j] = _pad_rows(s.sup[j][:r], cap["R"])
+                if has_depth:
+                    a["supA2"][i, j] = _pad_rows(s.sup[j][r:], cap["R2"])
+        q = len(s.pair_G)
+        a["no_pairs"][i] = q == 0
+        a["buried"][i] = s.buried
+        if q:
+            a["pair_A"][i] = _pad_rows(_pad_rows(s.pair_A, cap["Fc"], axis=1), cap["Q"])
+            a["pair_num"][i] = _pad_rows(_pad_rows(s.pair_num, cap["Fc"], axis=1), cap["Q"])
+            a["pair_G"][i] = _pad_rows(s.pair_G, cap["Q"])
+            a["pair_c"][i] = _pad_rows(s.pair_c, cap["Q"])
+            a["pair_r"][i] = _pad_rows(s.pair_r, cap["Q"])
+        else:                          # a far-away dummy pair; the slot's margin is set to inf
+            a["pair_A"][i] = 0.0
+            a["pair_A"][i, :, :, 0] = 1.0
+            a["pair_num"][i] = 1.0
+            a["pair_G"][i] = 0.0
+            a["pair_c"][i] = 1e12
+            a["pair_r"][i] = 1.0
+
+    def _packed(self) -> dict:
+        self._require_full()
+        if self._dirty:
+            cap = self._capacity()
+            a = self._arrays
+            if a is None or any(cap[k] > a["cap"][k] for k in cap):
+                a = self._alloc({k: max(v, 0 if a is None else a["cap"][k]) for k, v in cap.items()})
+                todo = range(self.n)
+            else:
+                todo = sorted(self._dirty)
+            for i in todo:
+                self._fill(a, i, self._slots[i])
+            a["pair_Axyz"] = [np.ascontiguousarray(a["pair_A"][..., j]) for j in range(3)]  # gathers stay contiguous
+            a["pairT_G"] = np.ascontiguousarray(np.moveaxis(a["pair_G"], 2, 0))                  # (3, N, Q)
+            a["pairT_w"] = np.ascontiguousarray(np.moveaxis(a["pair_c"] - a["pair_G"], 2, 0))[:, :, None]
+            shells: dict = {}                # distinct shells (the slots of one scene share one)
+            for i, sl in enumerate(self._slots):
+                sh = sl.shell
+                key = ("slot", i) if sh is None else \
+                    (sh.r_min, sh.r_max, sh.centre.tobytes(), sh.up.tobytes(), sh.offset.tobytes())
+                shells.setdefault(key, (sh, []))[1].append(i)
+            a["shells"] = [(sh, np.array(idx)) for sh, idx in shells.values()]
+            self._arrays = a
+            self._dirty.clear()
+        return self._arrays
+
+    # ------------------------------------------------------------------ the check
+    def margins(self, poses: np.ndarray) -> dict[str, np.ndarray]:
+        """Per-constraint margins (n,) of (n, 4, 4) reference-device poses, pose i against
+        slot i: the keys and values of ``AnalyticCheck.margins`` of each slot."""
+        P = np.asarray(poses, float)
+        if P.shape != (self.n, 4, 4):
+            raise ValueError(f"BatchCheck.margins: poses must be ({self.n}, 4, 4), got {P.shape}")
+        a = self._packed()
+        s0 = self._slots[0]
+        T = P[:, None] @ a["T_rd"]                                # (N, D, 4, 4) device poses
+        R, o = T[..., :3, :3], T[..., :3, 3]
+        y = np.matmul(a["points"][:, None] - o[:, :, None], R)    # (N, D, K, 3) device-frame points
+        slack = a["b"][:, :, None] - y @ np.swapaxes(a["A"], -1, -2)        # (N, D, K, R)
+        m_fr = slack.min(axis=(2, 3))
+        has_depth = any(lay[1] for lay in s0.layout)
+        if has_depth:
+            slack2 = a["b2"][:, :, None] - y @ np.swapaxes(a["A2"], -1, -2)
+            m_de = slack2.min(axis=(2, 3))
+        if any(lay[2] for lay in s0.layout):
+            m_kin = (slack - a["supA"][:, :, None]).min(axis=(2, 3))
+            if has_depth:
+                m_kin2 = np.minimum(m_kin, (slack2 - a["supA2"][:, :, None]).min(axis=(2, 3)))
+        if any(lay[3] for lay in s0.layout):
+            ang = incidence_angle(a["normals"][:, None], R[:, :, None, :, 2])   # (N, D, F)
+            m_inc = a["max_inc"] - ang.max(axis=2)
+        out: dict[str, np.ndarray] = {}
+        for j, (name, dep, kin, inc) in enumerate(s0.layout):
+            out[f"frustum[{name}]"] = m_fr[:, j]
+            if dep:
+                out[f"depth[{name}]"] = m_de[:, j]
+            if kin:
+                out[f"kinematic[{name}]"] = (m_kin2 if dep else m_kin)[:, j]
+            if inc:
+                out[f"incidence[{name}]"] = m_inc[:, j]
+        occ = self._occlusion(a, o)
+        for j, (name, *_) in enumerate(s0.layout):
+            out[f"occlusion[{name}]"] = occ[:, j]
+        if "workspace" in s0.keys:
+            out["workspace"] = self._workspace(P)
+        return {k: out[k] for k in s0.keys}
+
+    def _occlusion(self, a: dict, o: np.ndarray) -> np.ndarray:
+        """(N, D) occlusion margins (see the module doc). Components first: (3, N, D, Q)."""
+        oc = np.moveaxis(o, -1, 0)                                # (3, N, D)
+        d = oc[..., None] - a["pairT_G"][:, :, None]              # (3, N, D, Q) segments g -> o
+        w = a["pairT_w"]                                          # (3, N, 1, Q) sphere centre - g
+        dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+        t = np.clip((d[0] * w[0] + d[1] * w[1] + d[2] * w[2]) / np.maximum(dd, 1e-300), 0.0, 1.0)
+        q0, q1, q2 = t * d[0] - w[0], t * d[1] - w[1], t * d[2] - w[2]
+        seg = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2) - a["pair_r"][:, None]   # clearance from the sphere
+        n_, d_, q_ = np.nonzero(seg <= 0)
+        if len(n_):
+            dx, dy, dz = d[:, n_, d_, q_][:, :, None]             # (k, 1) each
+            Ax, Ay, Az = a["pair_Axyz"]                           # (N, Q, Fc) each
+            den = Ax[n_, q_] * dx + Ay[n_, q_] * dy + Az[n_, q_] * dz          # (k, Fc)
+            seg[n_, d_, q_] = -envelope_max(a["pair_num"][n_, q_].T, den.T)
+        m = seg.min(axis=2)
+        m[a["no_pairs"]] = np.inf
+        m[a["buried"]] = -np.inf
+        return m
+
+    def _workspace(self, P: np.ndarray) -> np.ndarray:
+        out = np.empty(self.n)
+        for shell, idx in self._arrays["shells"]:
+            if shell is None:                 # not a shell: the slot's own check
+                for i in idx:
+                    out[i] = self._slots[i].check.margins(P[i:i + 1])["workspace"][0]
+            else:
+                out[idx] = shell.margin(P[idx, :3, 3])
+        return out
+
+    def ok(self, poses: np.ndarray) -> np.ndarray:
+        """(n,) joint C-space membership (every margin >= 0, occlusion > 0), as ``AnalyticCheck.ok``."""
+        m = self.margins(poses)
+        return np.logical_and.reduce([v > 0 if k.startswith("occlusion") else v >= 0 for k, v in m.items()])
