@@ -14,6 +14,8 @@ Episodes are truncated by the env itself after ``horizon`` (20) steps
 from gymnasium.envs.registration import register, registry
 
 _ENTRY = "envs.viewpoint_env:ViewpointSearchEnv"
+#: The native vector env (``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")``).
+_VECTOR_ENTRY = "envs.vector_env:ViewpointSearchVectorEnv"
 _VARIANTS = {
     "CSpaceGym/ViewpointSearch": dict(task="fixed"),
     "CSpaceGym/ViewpointSearchRandom": dict(task="randomised"),
@@ -26,6 +28,7 @@ for _name, _kw in _VARIANTS.items():
         _id = f"{_name}{_suffix}-v0"
         ENV_IDS.append(_id)
         if _id not in registry:
-            register(id=_id, entry_point=_ENTRY, kwargs={**_kw, "reward_mode": _reward})
+            register(id=_id, entry_point=_ENTRY, vector_entry_point=_VECTOR_ENTRY,
+                     kwargs={**_kw, "reward_mode": _reward})
 
 __all__ = ["ENV_IDS"]

@@ -43,6 +43,29 @@ def undisk(v: np.ndarray) -> np.ndarray:
     return np.where(ninf > 0, v * n2 / np.where(ninf > 0, ninf, 1.0), 0.0)
 
 
+def action_eulers(tilt_max, alpha_range, a: np.ndarray) -> np.ndarray:
+    """(n, 3) Euler angles (alpha_z, beta_y, gamma_x) of actions (n, 6); ``tilt_max`` and
+    ``alpha_range`` are scalars or (n,) (one action map per row, as in a vector env)."""
+    a = np.asarray(a, float).reshape(-1, 6)
+    bg = np.reshape(tilt_max, (-1, 1)) * disk(a[:, 4:6])
+    return np.column_stack([np.reshape(alpha_range, -1) * a[:, 3], bg])
+
+
+def action_rotations(frame, tilt_max, alpha_range, a: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) world rotations of the reference device; ``frame`` (4, 4) or (n, 4, 4)."""
+    F = np.asarray(frame, float)
+    return F[..., :3, :3] @ NULL_ORIENTATION @ euler_zyx(action_eulers(tilt_max, alpha_range, a))
+
+
+def action_positions(frame, centre, half, a: np.ndarray) -> np.ndarray:
+    """(n, 3) world positions of the reference device; ``frame`` (4, 4) or (n, 4, 4),
+    ``centre`` / ``half`` (3,) or (n, 3)."""
+    a = np.asarray(a, float).reshape(-1, 6)
+    F = np.asarray(frame, float)
+    local = centre + half * a[:, :3]
+    return (local[:, None, :] @ np.swapaxes(F[..., :3, :3], -1, -2))[:, 0] + F[..., :3, 3]
+
+
 class ActionMap:
     """Action <-> world pose of the reference device for one task (see module doc)."""
 
@@ -60,18 +83,14 @@ class ActionMap:
         return float(np.prod(2 * self.half))
 
     def eulers(self, a: np.ndarray) -> np.ndarray:
-        a = np.asarray(a, float).reshape(-1, 6)
-        bg = self.tilt_max * disk(a[:, 4:6])
-        return np.column_stack([self.alpha_range * a[:, 3], bg])
+        return action_eulers(self.tilt_max, self.alpha_range, a)
 
     def rotations(self, a: np.ndarray) -> np.ndarray:
         """(n, 3, 3) world rotations of the reference device."""
-        return self.frame[:3, :3] @ NULL_ORIENTATION @ euler_zyx(self.eulers(a))
+        return action_rotations(self.frame, self.tilt_max, self.alpha_range, a)
 
     def positions(self, a: np.ndarray) -> np.ndarray:
-        a = np.asarray(a, float).reshape(-1, 6)
-        local = self.centre + self.half * a[:, :3]
-        return local @ self.frame[:3, :3].T + self.frame[:3, 3]
+        return action_positions(self.frame, self.centre, self.half, a)
 
     def poses(self, a: np.ndarray) -> np.ndarray:
         """(n, 4, 4) world poses of the reference device for actions (n, 6)."""

@@ -41,7 +41,7 @@ import numpy as np
 from cspace_gym.spaces.workspace import ShellRegion
 from cspace_gym.transforms import incidence_angle
 
-from .analytic import AnalyticCheck
+from .analytic import AnalyticCheck, Constraint, group_of
 
 
 
@@ -137,8 +137,8 @@ def pack(check: AnalyticCheck) -> _Packed:
             s = np.abs(allA @ T[:3, :3].T) @ np.asarray(kin, float)
         has = (name, len(Aa) > 0, s is not None, dev.max_incidence is not None)
         layout.append(has)
-        keys += [f"frustum[{name}]"] + [f"depth[{name}]"] * has[1] + [f"kinematic[{name}]"] * has[2] \
-            + [f"incidence[{name}]"] * has[3]
+        keys += [Constraint("frustum", name)] + [Constraint("depth", name)] * has[1] \
+            + [Constraint("kinematic", name)] * has[2] + [Constraint("incidence", name)] * has[3]
         A.append(np.asarray(Af, float))
         b.append(np.asarray(bf, float))
         A2.append(np.asarray(Aa, float).reshape(-1, 3))
@@ -146,11 +146,11 @@ def pack(check: AnalyticCheck) -> _Packed:
         sup.append(s)
         T_rd.append(T)
         max_inc.append(np.nan if dev.max_incidence is None else float(dev.max_incidence))
-    keys += [f"occlusion[{name}]" for name in sensor.device_names]
+    keys += [Constraint("occlusion", name) for name in sensor.device_names]
     robot = check.robot
     shell = None
     if robot is not None:
-        keys.append("workspace")
+        keys.append(Constraint("workspace"))
         if robot.workspace[0] == "shell":
             shell = ShellRegion.from_robot(robot)
     groups = check.occlusion.groups
@@ -288,7 +288,7 @@ class BatchCheck:
         return self._arrays
 
     # ------------------------------------------------------------------ the check
-    def margins(self, poses: np.ndarray) -> dict[str, np.ndarray]:
+    def margins(self, poses: np.ndarray) -> dict[Constraint, np.ndarray]:
         """Per-constraint margins (n,) of (n, 4, 4) reference-device poses, pose i against
         slot i: the keys and values of ``AnalyticCheck.margins`` of each slot."""
         P = np.asarray(poses, float)
@@ -312,20 +312,20 @@ class BatchCheck:
         if any(lay[3] for lay in s0.layout):
             ang = incidence_angle(a["normals"][:, None], R[:, :, None, :, 2])   # (N, D, F)
             m_inc = a["max_inc"] - ang.max(axis=2)
-        out: dict[str, np.ndarray] = {}
+        out: dict[Constraint, np.ndarray] = {}
         for j, (name, dep, kin, inc) in enumerate(s0.layout):
-            out[f"frustum[{name}]"] = m_fr[:, j]
+            out[Constraint("frustum", name)] = m_fr[:, j]
             if dep:
-                out[f"depth[{name}]"] = m_de[:, j]
+                out[Constraint("depth", name)] = m_de[:, j]
             if kin:
-                out[f"kinematic[{name}]"] = (m_kin2 if dep else m_kin)[:, j]
+                out[Constraint("kinematic", name)] = (m_kin2 if dep else m_kin)[:, j]
             if inc:
-                out[f"incidence[{name}]"] = m_inc[:, j]
+                out[Constraint("incidence", name)] = m_inc[:, j]
         occ = self._occlusion(a, o)
         for j, (name, *_) in enumerate(s0.layout):
-            out[f"occlusion[{name}]"] = occ[:, j]
-        if "workspace" in s0.keys:
-            out["workspace"] = self._workspace(P)
+            out[Constraint("occlusion", name)] = occ[:, j]
+        if Constraint("workspace") in s0.keys:
+            out[Constraint("workspace")] = self._workspace(P)
         return {k: out[k] for k in s0.keys}
 
     def _occlusion(self, a: dict, o: np.ndarray) -> np.ndarray:
@@ -353,12 +353,16 @@ class BatchCheck:
         for shell, idx in self._arrays["shells"]:
             if shell is None:                 # not a shell: the slot's own check
                 for i in idx:
-                    out[i] = self._slots[i].check.margins(P[i:i + 1])["workspace"][0]
+                    out[i] = self._slots[i].check.margins(P[i:i + 1])[Constraint("workspace")][0]
             else:
                 out[idx] = shell.margin(P[idx, :3, 3])
         return out
 
     def ok(self, poses: np.ndarray) -> np.ndarray:
         """(n,) joint C-space membership (every margin >= 0, occlusion > 0), as ``AnalyticCheck.ok``."""
-        m = self.margins(poses)
-        return np.logical_and.reduce([v > 0 if k.startswith("occlusion") else v >= 0 for k, v in m.items()])
+        return np.logical_and.reduce(list(satisfied_arrays(self.margins(poses)).values()))
+
+
+def satisfied_arrays(margins: dict) -> dict[Constraint, np.ndarray]:
+    """:func:`envs.analytic.satisfied` on (n,) margin arrays: margin >= 0, occlusion strictly > 0."""
+    return {k: (v > 0) if group_of(k) == "occlusion" else (v >= 0) for k, v in margins.items()}

@@ -152,6 +152,11 @@ class ViewpointSearchEnv(gym.Env):
         for name, half, pose, feat in task.boxes:
             self._task_bodies.append(self.cell.add_box(name, half, pose, feature=feat))
 
+    def install(self, task) -> None:
+        """Put ``task``'s bodies into the cell in place of the installed task's (public for
+        :mod:`envs.vector_env`, whose sub-envs share this env's cell)."""
+        self._install(task)
+
     def _reachable(self, T) -> bool:
         return bool(self.cell.solve_ik(T, max_solutions=1))
 
