@@ -368,7 +368,7 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
 
     # ------------------------------------------------------------------ lifecycle
     def close_extras(self, **kwargs):
-        if not self._closed:
+        if not getattr(self, "_closed", True):      # True also when __init__ failed before the core
             self._closed = True
             self.core.close()
 
