@@ -66,3 +66,4 @@ class PPOAgent(SB3Agent):
 @register("sac")
 class SACAgent(SB3Agent):
     algo = "sac"
+

@@ -1,10 +1,13 @@
 """``cspace-gym train``: PPO or SAC (stable-baselines3, ``MultiInputPolicy``) on a viewpoint env.
 
 Vectorised envs
-    ``--n-envs K`` copies (default 2: this machine has 2 cores) in a ``SubprocVecEnv`` (one
+    ``--n-envs K`` sub-envs (default 2: this machine has 2 cores). ``--vec auto`` (default): the
+    native vector env (:mod:`envs.vector_env`, all K in one process and one pybullet cell,
+    stepped in one pass; through :class:`agents.sb3_vec.VectorEnvAdapter` and ``VecMonitor``)
+    when K exceeds the CPU count, so ``--n-envs 64`` uses it; else a ``SubprocVecEnv`` (one
     process per env, ``forkserver``; each builds its own pybullet cell) when K > 1, else a
-    ``DummyVecEnv`` (in process); ``--vec dummy`` forces the in-process one. Each copy is wrapped
-    in ``Monitor`` (episode return and length for the logs).
+    ``DummyVecEnv`` (in process). ``--vec native|subproc|dummy`` forces one. Subproc and dummy
+    copies are wrapped in ``Monitor`` (episode return and length for the logs).
 
 Seeds (held-out evaluation, see :mod:`agents.evaluate`)
     Training env i is first reset with seed ``1000 * S + 100 * r + i`` (S = ``--seed`` < 1000,
@@ -76,8 +79,8 @@ class TrainConfig:
     steps: int = _setting(help="total env steps (over all envs; with --resume: the new total)")
     out: str = _setting(help="output directory")
     seed: int = _setting(0, "seed (< 1000; training seeds 1000 * seed + 100 * resumes + env index)")
-    n_envs: int = _setting(2, "env copies (a SubprocVecEnv when > 1 unless --vec dummy)")
-    vec: str = _setting("auto", "vector env kind", choices=("auto", "subproc", "dummy"))
+    n_envs: int = _setting(2, "sub-envs (auto: the native vector env beyond the CPU count, else subprocesses)")
+    vec: str = _setting("auto", "vector env kind", choices=("auto", "native", "subproc", "dummy"))
     eval_every: int = _setting(10_000, "env steps between periodic evaluations")
     eval_episodes: int = _setting(50, "episodes per periodic evaluation (fixed validation seeds)")
     checkpoint_every: int = _setting(10_000, "env steps between checkpoints")
@@ -176,9 +179,23 @@ def make_vec(cfg: TrainConfig, resume_count: int):
 
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    fns = [partial(_make_env, cfg.env, cfg.horizon) for _ in range(cfg.n_envs)]
-    use_sub = cfg.vec == "subproc" or (cfg.vec == "auto" and cfg.n_envs > 1)
-    venv = SubprocVecEnv(fns, start_method="forkserver") if use_sub else DummyVecEnv(fns)
+    kind = cfg.vec
+    if kind == "auto":
+        kind = "native" if cfg.n_envs > (os.cpu_count() or 1) else ("subproc" if cfg.n_envs > 1 else "dummy")
+    if kind == "native":
+        import gymnasium as gym
+        from stable_baselines3.common.vec_env import VecMonitor
+
+        import envs  # noqa: F401  (registers the ids)
+
+        from .sb3_vec import VectorEnvAdapter
+
+        venv = VecMonitor(VectorEnvAdapter(gym.make_vec(cfg.env, num_envs=cfg.n_envs,
+                                                        vectorization_mode="vector_entry_point",
+                                                        horizon=cfg.horizon, autoreset_mode="same_step")))
+    else:
+        fns = [partial(_make_env, cfg.env, cfg.horizon) for _ in range(cfg.n_envs)]
+        venv = SubprocVecEnv(fns, start_method="forkserver") if kind == "subproc" else DummyVecEnv(fns)
     base = train_seed(cfg.seed, resume_count)
     venv.seed(base)                      # env i: base + i at its next reset
     return venv
