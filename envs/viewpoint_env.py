@@ -179,6 +179,11 @@ class ViewpointSearchEnv(gym.Env):
     def _install(self, task):
         self.cell.set_task_boxes(task.boxes)
 
+    def install(self, task) -> None:
+        """Put ``task``'s bodies into the cell in place of the installed task's (public for
+        :mod:`envs.vector_env`, whose sub-envs share this env's cell)."""
+        self._install(task)
+
     def _reachable(self, T) -> bool:
         return bool(self.cell.solve_ik(T, max_solutions=1))
 
