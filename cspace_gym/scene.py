@@ -208,6 +208,15 @@ def _body(rd: Reader, key, d, name, mesh, T):
 def _object(rd: Reader, d, base_dir):
     rd.mapping("object", d, (), ("xyz", "euler_zyx", "shape", "mesh", "decomposition", "name"))
     T = rd.pose("object", d)
+    if isinstance(d.get("shape"), dict) and "housing" in d["shape"]:   # a machined part (cspace_gym.parts)
+        from .parts import housing_body, housing_from_dict
+
+        rd.mapping("object.shape", d["shape"], ("housing",))
+        name = rd.text("object.name", d["name"]) if "name" in d else "object"
+        with rd.domain("object.shape.housing"):
+            return T, housing_body(name, housing_from_dict(rd.mapping("object.shape.housing", d["shape"]["housing"],
+                                                                      ("block",), ("pockets", "bosses", "ribs"))
+                                                           )).transformed(T)
     mesh = _mesh_shape(rd, "object", d, base_dir)
     if "shape" in d and isinstance(d["shape"], dict):   # box: top face on the object's z = 0
         mesh.apply_translation([0.0, 0.0, -float(d["shape"]["box"][2]) / 2.0])

@@ -1,0 +1,303 @@
+"""Which subsets of features one viewpoint can acquire: the joint C-space test and the apriori
+(level-wise) enumeration of the maximal feasible subsets per orientation.
+
+A subset S of the features is acquirable from one viewpoint with reference-device rotation R
+exactly when the joint C-space of S at R (paper Alg. CV9 with every constraint: every device's
+frustum, depth limits and kinematic-error erosion (C1-C5, C7), the maximal incidence (C2), the
+robot workspace (C8) and occlusion of every device (C6)) holds a position whose pose the robot
+reaches. Per feature f and rotation R the space is built once
+(:meth:`FeasibilityOracle.single`): its convex rows from :func:`cspace_gym.integrate.integrate`,
+its workspace regions (:func:`cspace_gym.spaces.workspace.c8_space`) and its occlusion holes
+(:func:`cspace_gym.spaces.occlusion.occlusion_holes`, exact shadow volumes). The joint space of
+S stacks the rows and unites the holes; a hole computed for f alone stays valid for S, because
+the joint convex part lies inside f's own (the shadows skipped or truncated for f's bounding
+ball are skipped or truncated only outside it).
+
+Non-emptiness (:meth:`FeasibilityOracle.test`):
+
+* the convex part is empty (Chebyshev LP, radius <= 1e-7 mm) -> infeasible, certified;
+* otherwise a *witness* is searched: the Chebyshev centre of the convex part, then
+  ``n_witness`` seeded uniform samples of it; a witness lies in the joint space (outside every
+  hole, inside every region) and, when an ``ik`` callable is given, the robot reaches its pose.
+  No witness -> the subset is treated as infeasible and counted in ``stats["no_witness"]``: a
+  free region thinner than the samples can resolve is missed. Feasible sets are always
+  certified by their witness.
+
+Feasibility is monotone (a subset of a feasible set is feasible: its joint space is a
+superset), so the enumeration is the apriori algorithm (Agrawal & Srikant 1994): level k + 1
+candidates are unions of two level-k feasible sets sharing their first k - 1 features whose
+every k-subset is feasible; supersets of infeasible sets are never tested. A set with no
+feasible superset at the next level is maximal.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..bodies import occluders_per_feature
+from ..cspace import CSpace
+from ..feature import Feature
+from ..integrate import integrate
+from ..sensor import Sensor
+from ..spaces.occlusion import occlusion_holes
+from ..spaces.workspace import c8_space
+from ..types import FloatArray
+
+#: Seeded candidates drawn from a joint space's convex part when its Chebyshev centre is no witness.
+N_WITNESS = 256
+#: Default budget of joint-space tests for one planning run.
+MAX_TESTS = 20_000
+
+#: ``ik(poses) -> joints``: (n, 4, 4) world poses of the reference device -> (n, 6) joint
+#: angles (deg) of the configuration the robot would use, NaN rows where it cannot reach.
+IK = Callable[[FloatArray], FloatArray]
+
+
+class PlanningBudgetError(ValueError):
+    """The enumeration would exceed its documented budget of joint-space tests."""
+
+
+@dataclass(frozen=True)
+class Witness:
+    """A pose certifying that a subset is acquirable: reference-device ``position`` (mm, world)
+    at rotation index ``rotation``, its C-space ``margin_mm`` and the robot's ``joints_deg``."""
+
+    rotation: int
+    position: FloatArray
+    margin_mm: float
+    joints_deg: FloatArray | None
+
+
+@dataclass
+class FeasibleSet:
+    """A maximal feasible subset (feature indices, sorted) at one orientation of O."""
+
+    rotation: int
+    features: tuple[int, ...]
+    witness: Witness
+
+
+@dataclass
+class FeasibilityOracle:
+    """Joint-space tests over features and the orientation set O (see the module docstring).
+
+    Arguments:
+        sensor, features: the sensor (every device must see each feature) and the features.
+        rotations: (m, 3, 3) world rotations of the reference device: the orientation set O.
+        bodies: occluding bodies (object, occluders); convex 3D features add their solids.
+        robot: a :class:`~cspace_gym.robot.RobotModel` for C8 (None: no workspace).
+        ik: reachability of a witness pose (``IK``); None: the workspace model only.
+        rng: the generator of every witness sample.
+        n_witness: samples per witness search.
+    """
+
+    sensor: Sensor
+    features: Sequence[Feature]
+    rotations: FloatArray
+    bodies: Sequence = ()
+    robot: object = None
+    ik: IK | None = None
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    n_witness: int = N_WITNESS
+    stats: dict = field(default_factory=lambda: {"tests": 0, "feasible": 0, "empty_convex": 0, "no_witness": 0,
+                                                 "single_seconds": 0.0, "test_seconds": 0.0})
+
+    def __post_init__(self):
+        self.features = list(self.features)
+        self.rotations = np.asarray(self.rotations, float).reshape(-1, 3, 3)
+        if not self.features:
+            raise ValueError("planning: at least one feature is required")
+        if len(self.rotations) == 0:
+            raise ValueError("planning: the orientation set O is empty")
+        if int(self.n_witness) != self.n_witness or self.n_witness < 1:
+            raise ValueError(f"planning: n_witness must be a positive integer, got {self.n_witness!r}")
+        self._per_feature = occluders_per_feature(self.features, list(self.bodies))
+        self._single: dict[tuple[int, int], CSpace | None] = {}
+        self._max_inc = self.sensor.max_incidence
+
+    # ------------------------------------------------------------------ spaces
+    def single(self, r: int, i: int) -> CSpace | None:
+        """The joint C-space of feature ``i`` alone at rotation ``r`` (all devices, C1-C8, C6
+        holes), or None when its convex part is empty. Cached."""
+        key = (r, i)
+        if key in self._single:
+            return self._single[key]
+        import time
+
+        t = time.perf_counter()
+        f = self.features[i]
+        R = self.rotations[r:r + 1]
+        space = None
+        if self._max_inc is None or _incidence(f, R[0]) <= self._max_inc:
+            res = integrate(self.sensor, [f], R, robot=None, occlusion=None, volumes=False)
+            if not res.is_empty:
+                space = res.space()
+                if self.robot is not None:
+                    space = c8_space(space, self.robot, sensor=self.sensor)
+                bodies = self._per_feature[f.name]
+                if bodies:
+                    space = space.subtract(*occlusion_holes(space, self.sensor, [f], bodies), label="C6")
+        self._single[key] = space
+        self.stats["single_seconds"] += time.perf_counter() - t
+        return space
+
+    def joint(self, r: int, subset: Sequence[int]) -> CSpace | None:
+        """The joint C-space of ``subset`` at rotation ``r`` (None: a member's space is empty)."""
+        spaces = [self.single(r, i) for i in subset]
+        if any(s is None for s in spaces):
+            return None
+        if len(spaces) == 1:
+            return spaces[0]
+        conv = spaces[0].convex.intersect(*[s.convex for s in spaces[1:]])
+        holes = tuple(h for s in spaces for h in s.holes)
+        return CSpace(conv, spaces[0].rotations, spaces[0].frame, "C9", holes, spaces[0].regions)
+
+    # ------------------------------------------------------------------ tests
+    def witness(self, space: CSpace, r: int, n: int, best: bool) -> Witness | None:
+        """A witness pose of ``space`` (see the module docstring). ``best``: the candidate of
+        largest margin among the Chebyshev centre and ``n`` samples; otherwise the first found."""
+        conv = space.convex
+        if conv.is_empty:
+            return None
+        centre = conv.chebyshev[0][None]
+        cand = centre if best is False else np.vstack([centre, conv.sample(n, self.rng)])
+        for attempt in range(2):
+            inside = space.contains(cand)
+            idx = np.flatnonzero(inside)
+            if len(idx):
+                pts = cand[idx]
+                margins = space.margin(pts)
+                joints = None
+                if self.ik is not None:
+                    q = np.asarray(self.ik(space.poses(pts)), float).reshape(len(pts), 6)
+                    ok = np.all(np.isfinite(q), axis=1)
+                    pts, margins, joints = pts[ok], margins[ok], q[ok]
+                if len(pts):
+                    k = int(np.argmax(margins))
+                    return Witness(r, pts[k], float(margins[k]), None if joints is None else joints[k])
+            if best or attempt:
+                return None
+            cand = conv.sample(n, self.rng)
+        return None
+
+    def test(self, r: int, subset: Sequence[int]) -> Witness | None:
+        """Whether one viewpoint at rotation ``r`` acquires every feature of ``subset``."""
+        import time
+
+        t = time.perf_counter()
+        self.stats["tests"] += 1
+        space = self.joint(r, subset)
+        w = None
+        if space is None or space.convex.is_empty:
+            self.stats["empty_convex"] += 1
+        else:
+            w = self.witness(space, r, self.n_witness, best=False)
+            if w is None:
+                self.stats["no_witness"] += 1
+        if w is not None:
+            self.stats["feasible"] += 1
+        self.stats["test_seconds"] += time.perf_counter() - t
+        return w
+
+
+def _incidence(f: Feature, R: FloatArray) -> float:
+    """Incidence angle (deg) of the reference device's optical axis on feature ``f``."""
+    c = float(np.clip(-(R[:, 2] @ f.normal), -1.0, 1.0))
+    return float(np.degrees(np.arccos(c)))
+
+
+def maximal_feasible_sets(oracle: FeasibilityOracle, *, max_tests: int = MAX_TESTS,
+                          progress: Callable[[int, int, int], None] | None = None) -> tuple[list[FeasibleSet], dict]:
+    """Level-wise enumeration per rotation of O; the maximal feasible sets over all of O with
+    duplicates and sets contained in another rotation's set removed (first rotation kept).
+
+    Per rotation it is Max-Miner (Bayardo 1998), the apriori level-wise search with lookahead:
+    a node of level k is a feasible *head* of k features and its *tail* (the candidate features
+    after the head's last one). First the lookahead ``head + tail`` is tested: when feasible,
+    every set of the subtree is feasible and it is recorded as a maximal candidate without
+    enumerating the subtree. Otherwise each child ``head + (f,)`` is tested unless it
+    contains a set known to be infeasible (apriori pruning of supersets) or lies inside a
+    maximal candidate already found (its whole subtree is feasible and covered). A head with
+    no feasible child is a maximal candidate. Candidates contained in another are dropped.
+
+    Returns the sets and per-level counts ``{"levels": [[tested, feasible], ...]}`` (level k =
+    sets of k + 1 features; a lookahead counts at the level of its size).
+    ``progress(rotation_done, rotations_total, tests_so_far)`` is called after each rotation.
+    Raises :class:`PlanningBudgetError` before the ``max_tests``-th + 1 test."""
+    K, m = len(oracle.features), len(oracle.rotations)
+    levels: list[list[int]] = []
+    found: list[FeasibleSet] = []
+
+    def run(r, subset):
+        if oracle.stats["tests"] >= max_tests:
+            raise PlanningBudgetError(
+                f"planning: the enumeration needs more than max_tests={max_tests} joint-space tests "
+                f"(at orientation {r + 1} of {m}, subsets of size {len(subset)}); plan fewer features "
+                "or a smaller orientation set, or raise the budget")
+        w = oracle.test(r, subset)
+        _count(levels, len(subset) - 1, 1, w is not None)
+        return w
+
+    for r in range(m):
+        singles = {}
+        for i in range(K):
+            w = run(r, (i,))
+            if w is not None:
+                singles[i] = w
+        infeasible: list[frozenset] = []
+        candidates: list[tuple[tuple[int, ...], Witness]] = []
+        groups = [((i,), tuple(j for j in singles if j > i), w) for i, w in singles.items()]
+        while groups:
+            nxt = []
+            for head, tail, w in groups:
+                if any(set(head) | set(tail) <= set(c) for c, _ in candidates):
+                    continue                                   # subtree covered by a found set
+                if tail:
+                    full = head + tail
+                    wf = run(r, full)
+                    if wf is not None:
+                        candidates.append((full, wf))
+                        continue
+                    infeasible.append(frozenset(full))
+                children = []
+                for a, f in enumerate(tail):
+                    child = head + (f,)
+                    cs = frozenset(child)
+                    if any(bad <= cs for bad in infeasible):
+                        continue
+                    if any(cs <= set(c) for c, _ in candidates):
+                        children.append((child, tail[a + 1:], None))
+                        continue
+                    wc = run(r, child)
+                    if wc is None:
+                        infeasible.append(cs)
+                    else:
+                        children.append((child, tail[a + 1:], wc))
+                if not children:
+                    candidates.append((head, w))
+                nxt += [c for c in children if c[2] is not None]
+            groups = nxt
+        found += [FeasibleSet(r, s, w) for s, w in candidates]
+        if progress is not None:
+            progress(r + 1, m, oracle.stats["tests"])
+    return _drop_dominated(found), {"levels": levels}
+
+
+def _count(levels, k, n_tested, n_feasible):
+    while len(levels) <= k:
+        levels.append([0, 0])
+    levels[k][0] += int(n_tested)
+    levels[k][1] += int(n_feasible)
+
+
+def _drop_dominated(sets: list[FeasibleSet]) -> list[FeasibleSet]:
+    """Sets not contained in another set (an equal set: the first one is kept)."""
+    keep = []
+    fs = [frozenset(s.features) for s in sets]
+    for i, s in enumerate(fs):
+        if any((s < t) or (s == t and j < i) for j, t in enumerate(fs) if j != i):
+            continue
+        keep.append(sets[i])
+    return keep
