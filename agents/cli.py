@@ -1,5 +1,5 @@
 """The ``cspace-gym`` console script. It parses arguments and hands every subcommand to the
-layer that owns it: ``demo`` and ``sample`` to :mod:`cspace_gym`, ``verify`` to :mod:`envs`,
+layer that owns it: ``demo`` and ``sample`` to :mod:`cspace_gym`, ``verify`` and ``plan`` to :mod:`envs`,
 ``train`` and ``evaluate`` to :mod:`agents`."""
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import sys
 
 from cspace_gym.commands import add_demo, add_sample
 from envs.commands import add_verify
+from envs.plan_command import add_plan
 from agents.evaluate import add_evaluate
 from agents.train import add_train
 
@@ -18,6 +19,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_demo(sub)
     add_sample(sub)
     add_verify(sub)
+    add_plan(sub)
     add_train(sub)
     add_evaluate(sub)
     return ap

@@ -31,7 +31,8 @@ feasible superset at the next level is maximal.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import time
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -46,7 +47,7 @@ from ..spaces.workspace import c8_space
 from ..types import FloatArray
 
 #: Seeded candidates drawn from a joint space's convex part when its Chebyshev centre is no witness.
-N_WITNESS = 256
+N_WITNESS = 128
 #: Default budget of joint-space tests for one planning run.
 MAX_TESTS = 20_000
 
@@ -115,6 +116,8 @@ class FeasibilityOracle:
             raise ValueError(f"planning: n_witness must be a positive integer, got {self.n_witness!r}")
         self._per_feature = occluders_per_feature(self.features, list(self.bodies))
         self._single: dict[tuple[int, int], CSpace | None] = {}
+        self._holes: dict[tuple[int, int], tuple] = {}
+        self._reduced: dict = {}
         self._max_inc = self.sensor.max_incidence
 
     # ------------------------------------------------------------------ spaces
@@ -124,8 +127,6 @@ class FeasibilityOracle:
         key = (r, i)
         if key in self._single:
             return self._single[key]
-        import time
-
         t = time.perf_counter()
         f = self.features[i]
         R = self.rotations[r:r + 1]
@@ -136,12 +137,50 @@ class FeasibilityOracle:
                 space = res.space()
                 if self.robot is not None:
                     space = c8_space(space, self.robot, sensor=self.sensor)
-                bodies = self._per_feature[f.name]
+                bodies = self._facing_bodies(f, space)
                 if bodies:
                     space = space.subtract(*occlusion_holes(space, self.sensor, [f], bodies), label="C6")
         self._single[key] = space
+        if space is not None:
+            self._holes[key] = _pack(space.holes)
         self.stats["single_seconds"] += time.perf_counter() - t
         return space
+
+    def _facing_bodies(self, f: Feature, space: CSpace) -> list:
+        """The bodies that may hide ``f`` with only their pieces that reach above f's tangent
+        plane. Exact: when every device origin of the space lies strictly above the plane
+        (checked on the convex part's vertices), a line of sight from f's surface to a device
+        stays strictly above it, so a piece in the closed lower halfspace cannot cross it."""
+        bodies = self._per_feature[f.name]
+        if not bodies or space.convex.is_empty:
+            return bodies
+        n, g = f.normal, f.position
+        V = space.convex.vertices
+        lowest = min(float(np.min((V + off - g) @ n)) for off in self._device_offsets(space))
+        low_pts = float(np.min((f.surface_points - g) @ n))
+        if lowest <= 0 or abs(low_pts) > 1e-9:
+            return bodies
+        out = []
+        for b in bodies:
+            keep = tuple(j for j, P in enumerate(b.pieces) if float(np.max((P - g) @ n)) > 1e-9)
+            if len(keep) == len(b.pieces):
+                out.append(b)
+            elif keep:
+                k = (b.name, keep)
+                if k not in self._reduced:
+                    self._reduced[k] = replace(b, pieces=tuple(b.pieces[j] for j in keep))
+                out.append(self._reduced[k])
+        return out
+
+    def _device_offsets(self, space: CSpace) -> list[FloatArray]:
+        """World offsets from the positioning frame to every device origin (one rotation)."""
+        R = space.rotations[0]
+        T0 = self.sensor.frame_offset(space.frame)
+        out = []
+        for d in self.sensor.device_names:
+            T = np.linalg.inv(T0) @ self.sensor.device_in_reference(d)
+            out.append(R @ T[:3, 3])
+        return out
 
     def joint(self, r: int, subset: Sequence[int]) -> CSpace | None:
         """The joint C-space of ``subset`` at rotation ``r`` (None: a member's space is empty)."""
@@ -155,20 +194,43 @@ class FeasibilityOracle:
         return CSpace(conv, spaces[0].rotations, spaces[0].frame, "C9", holes, spaces[0].regions)
 
     # ------------------------------------------------------------------ tests
-    def witness(self, space: CSpace, r: int, n: int, best: bool) -> Witness | None:
+    def free_margin(self, r: int, subset: Sequence[int], space: CSpace, points: FloatArray) -> FloatArray:
+        """:meth:`CSpace.margin` of ``points`` in the joint space (>= 0 inside; negative values
+        of points outside are not refined), the holes of each member evaluated as one stacked
+        matrix product on the points still inside, members with the most hole rows first."""
+        m = space.convex.slack(points)
+        for region in space.regions:
+            m = np.minimum(m, region.margin(points))
+        alive = m >= 0
+        packs = sorted((self._holes[(r, i)] for i in subset), key=lambda p: -len(p[1]))
+        for A, b, starts in packs:
+            idx = np.flatnonzero(alive)
+            if len(idx) == 0:
+                break
+            if len(starts):
+                sl = b[None, :] - points[idx] @ A.T                       # (n, rows)
+                mh = -np.minimum.reduceat(sl, starts, axis=1).max(axis=1)
+                m[idx] = np.minimum(m[idx], mh)
+                alive[idx] = mh >= 0
+        return m
+
+    def witness(self, space: CSpace, r: int, n: int, best: bool, subset: Sequence[int] | None = None) -> Witness | None:
         """A witness pose of ``space`` (see the module docstring). ``best``: the candidate of
         largest margin among the Chebyshev centre and ``n`` samples; otherwise the first found."""
         conv = space.convex
         if conv.is_empty:
             return None
+        subset = tuple(subset) if subset is not None else None
         centre = conv.chebyshev[0][None]
         cand = centre if best is False else np.vstack([centre, conv.sample(n, self.rng)])
         for attempt in range(2):
-            inside = space.contains(cand)
-            idx = np.flatnonzero(inside)
+            if subset is None:
+                margins = np.where(space.contains(cand), space.margin(cand), -1.0)
+            else:
+                margins = self.free_margin(r, subset, space, cand)
+            idx = np.flatnonzero(margins >= 0)
             if len(idx):
-                pts = cand[idx]
-                margins = space.margin(pts)
+                pts, margins = cand[idx], margins[idx]
                 joints = None
                 if self.ik is not None:
                     q = np.asarray(self.ik(space.poses(pts)), float).reshape(len(pts), 6)
@@ -184,8 +246,6 @@ class FeasibilityOracle:
 
     def test(self, r: int, subset: Sequence[int]) -> Witness | None:
         """Whether one viewpoint at rotation ``r`` acquires every feature of ``subset``."""
-        import time
-
         t = time.perf_counter()
         self.stats["tests"] += 1
         space = self.joint(r, subset)
@@ -193,13 +253,23 @@ class FeasibilityOracle:
         if space is None or space.convex.is_empty:
             self.stats["empty_convex"] += 1
         else:
-            w = self.witness(space, r, self.n_witness, best=False)
+            w = self.witness(space, r, self.n_witness, best=False, subset=subset)
             if w is None:
                 self.stats["no_witness"] += 1
         if w is not None:
             self.stats["feasible"] += 1
         self.stats["test_seconds"] += time.perf_counter() - t
         return w
+
+
+def _pack(holes) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """Rows of all holes stacked, and the first row of each hole (for ``minimum.reduceat``)."""
+    if not holes:
+        return np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=np.intp)
+    A = np.vstack([h.A for h in holes])
+    b = np.concatenate([h.b for h in holes])
+    starts = np.cumsum([0] + [len(h.b) for h in holes[:-1]]).astype(np.intp)
+    return A, b, starts
 
 
 def _incidence(f: Feature, R: FloatArray) -> float:

@@ -151,7 +151,7 @@ def plan_viewpoints(sensor: Sensor, features: Sequence[Feature], rotations: Floa
     for j in cover.chosen:
         s = sets[j]
         space = oracle.joint(s.rotation, s.features)
-        w = oracle.witness(space, s.rotation, n_viewpoint, best=True) or s.witness
+        w = oracle.witness(space, s.rotation, n_viewpoint, best=True, subset=s.features) or s.witness
         viewpoints.append(Viewpoint(make_transform(oracle.rotations[s.rotation], w.position),
                                     tuple(names[i] for i in s.features), w.joints_deg, w.margin_mm, s.rotation))
     tour = None

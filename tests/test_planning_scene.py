@@ -1,0 +1,120 @@
+"""Viewpoint planning on the built-in inspection scene: the exact optimum against brute force
+over every subset and every cover, every viewpoint against the pointwise check and ray casting,
+coverage, an unreachable feature, determinism, the budget and the ``plan`` command."""
+import itertools
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from agents.cli import main
+from cspace_gym.bodies import occluders_per_feature
+from cspace_gym.check import check_viewpoint
+from cspace_gym.planning import FeasibilityOracle, PlanningBudgetError, min_cover, orientation_set, plan_scene
+from cspace_gym.scene import load_scene
+from envs.plan_command import cell_ik
+
+SMALL = ["t1", "pa1", "pa2", "pb1", "sy1"]
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_scene("inspection")
+
+
+@pytest.fixture(scope="module")
+def small_plan(scene):
+    plan, _ = plan_scene(scene, SMALL, orientations=2, ik=cell_ik(scene.robot), seed=0)
+    return plan
+
+
+def test_inspection_scene_has_the_required_part(scene):
+    assert 12 <= len(scene.features) <= 20
+    normals = np.round([f.normal for f in scene.features], 6)
+    assert len(np.unique(normals, axis=0)) >= 4
+    heights = {round(float(f.position[2]), 6) for f in scene.features if f.normal[2] > 0.99}
+    assert len(heights) >= 3                                     # top face, pocket floors, boss tops
+    assert scene.object_body.info["decomposition"] == "housing"
+    for f in scene.features:                                     # every feature lies on the part
+        assert scene.object_body.carries(f.surface_points, 1e-6).all(), f.name
+
+
+def test_optimum_equals_brute_force_over_all_subsets_and_covers(scene, small_plan):
+    feats = [scene.feature(n) for n in SMALL]
+    R, _ = orientation_set(scene, feats, 2)
+    oracle = FeasibilityOracle(scene.sensor, feats, R, [scene.object_body], scene.robot, cell_ik(scene.robot),
+                               np.random.default_rng(0))
+    feasible = []                                               # every subset at every orientation
+    for r in range(len(R)):
+        for k in range(1, len(feats) + 1):
+            for sub in itertools.combinations(range(len(feats)), k):
+                if oracle.test(r, sub) is not None:
+                    feasible.append(sub)
+    coverable = sorted(set().union(*map(set, feasible)))
+    brute = next(k for k in range(1, len(feasible) + 1) for combo in itertools.combinations(feasible, k)
+                 if set(coverable) <= set().union(*map(set, combo)))
+    assert small_plan.status == "optimal"
+    assert small_plan.count == brute == min_cover(feasible, coverable).count
+    assert small_plan.greedy_count >= small_plan.count
+    assert small_plan.lower_bound <= small_plan.count <= small_plan.per_feature_count
+    # every maximal set of the plan is feasible and nothing feasible is larger
+    maximal = {frozenset(SMALL.index(n) for n in s) for _, s in small_plan.maximal_sets}
+    assert all(any(frozenset(s) <= m for m in maximal) for s in feasible)
+
+
+def test_every_viewpoint_passes_the_check_and_ray_casting(scene, small_plan):
+    bodies = occluders_per_feature(list(scene.features), [scene.object_body])
+    covered = set()
+    for vp in small_plan.viewpoints:
+        feats = [scene.feature(n) for n in vp.features]
+        chk = check_viewpoint(scene.sensor, feats, vp.pose, bodies=bodies)
+        assert chk.ok.all(), (vp.features, chk.violated(0))
+        assert any(k.startswith("occlusion") for k in chk.margins)          # ray casting ran
+        assert vp.margin_mm > 0 and np.all(np.isfinite(vp.joints_deg))
+        covered |= set(vp.features)
+    assert covered == set(SMALL) - set(small_plan.uncoverable)
+    assert small_plan.tour.method == "held-karp" and sorted(small_plan.tour.order) == list(range(small_plan.count))
+
+
+def test_unreachable_feature_is_named_uncoverable(tmp_path):
+    from importlib.resources import files
+
+    d = yaml.safe_load((files("cspace_gym") / "scenes" / "inspection.yaml").read_text())
+    d["features"].append({"name": "back", "xyz": [160, 0, -45], "normal": [1, 0, 0], "length": 20})
+    p = tmp_path / "back.yaml"
+    p.write_text(yaml.safe_dump(d))
+    sc = load_scene(p)
+    plan, _ = plan_scene(sc, ["t1", "back"], orientations=2, ik=cell_ik(sc.robot))
+    assert plan.uncoverable == ("back",) and plan.count == 1 and plan.status == "optimal"
+    assert plan.to_dict("back")["uncoverable"] == ["back"]
+
+
+def test_planning_is_deterministic_and_budgeted(scene, small_plan):
+    again, how = plan_scene(scene, SMALL, orientations=2, ik=cell_ik(scene.robot), seed=0)
+    a, b = small_plan.to_dict("inspection", how), again.to_dict("inspection", how)
+    a.pop("seconds"), b.pop("seconds")
+    assert json.dumps(a) == json.dumps(b)
+    with pytest.raises(PlanningBudgetError, match="max_tests=3"):
+        plan_scene(scene, SMALL, orientations=2, ik=cell_ik(scene.robot), max_tests=3)
+
+
+def test_plan_command_json_and_outputs(tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    assert main(["plan", "--scene", "inspection", "--features", "t1", "b1", "sm1", "--orientations", "1",
+                 "--json", str(out), "--out", str(tmp_path / "o")]) == 0
+    d = json.loads(out.read_text())
+    for key in ("scene", "features", "frame", "units", "reference_device", "orientation_set_size", "viewpoints",
+                "count", "lower_bound", "status", "uncoverable", "greedy_count", "per_feature_count", "tour",
+                "seconds"):
+        assert key in d, key
+    assert d["frame"] == "world" and d["units"] == "mm" and d["scene"] == "inspection"
+    assert d["status"] == "optimal" and d["count"] == len(d["viewpoints"]) == 2
+    for vp in d["viewpoints"]:
+        assert len(vp["pose"]) == 16 and len(vp["joints_deg"]) == 6 and vp["margin_mm"] > 0
+    assert set(d["tour"]) >= {"order", "joint_travel_deg", "method"}
+    for name in ("plan.glb", "plan.png", "plan.txt"):
+        assert (tmp_path / "o" / name).stat().st_size > 0
+    assert "exact for the orientation set O" in capsys.readouterr().out
+    assert main(["plan", "--scene", "inspection", "--features", "nope", "--json", str(out)]) == 2
+    assert "no feature" in capsys.readouterr().err
