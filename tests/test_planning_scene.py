@@ -118,3 +118,27 @@ def test_plan_command_json_and_outputs(tmp_path, capsys):
     assert "exact for the orientation set O" in capsys.readouterr().out
     assert main(["plan", "--scene", "inspection", "--features", "nope", "--json", str(out)]) == 2
     assert "no feature" in capsys.readouterr().err
+
+
+def test_shared_shadows_match_occlusion_holes(scene):
+    """The plan-wide truncated shadows (planning.shadows) remove the same positions as
+    occlusion_holes inside a pocket-floor feature's space."""
+    from cspace_gym.integrate import integrate
+    from cspace_gym.planning.shadows import ShadowCache
+    from cspace_gym.spaces.occlusion import occlusion_holes
+
+    f = scene.feature("pa1")
+    R, _ = orientation_set(scene, [f], 3)
+    cache = ShadowCache(scene.sensor)
+    oracle = FeasibilityOracle(scene.sensor, [f], R, [scene.object_body], None, None, np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    blocked = 0
+    for r in range(len(R)):
+        space = integrate(scene.sensor, [f], R[r:r + 1], occlusion=None, volumes=False).space()
+        ours = space.subtract(*cache.holes(f, [scene.object_body], space, oracle._device_offsets(space)))
+        ref = space.subtract(*occlusion_holes(space, scene.sensor, [f], [scene.object_body]))
+        pts = space.convex.sample(3000, rng)
+        a, b = ours.contains(pts), ref.contains(pts)
+        assert (a == b).mean() >= 0.999, r
+        blocked += int((~b).sum())
+    assert blocked > 100                                     # the pocket walls do hide the floor

@@ -45,9 +45,12 @@ from ..sensor import Sensor
 from ..spaces.occlusion import occlusion_holes
 from ..spaces.workspace import c8_space
 from ..types import FloatArray
+from .shadows import ShadowCache
 
 #: Seeded candidates drawn from a joint space's convex part when its Chebyshev centre is no witness.
 N_WITNESS = 128
+#: Witness samples are tested in chunks of this size; the search stops at the first chunk with one.
+WITNESS_CHUNK = 16
 #: Default budget of joint-space tests for one planning run.
 MAX_TESTS = 20_000
 
@@ -103,7 +106,7 @@ class FeasibilityOracle:
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     n_witness: int = N_WITNESS
     stats: dict = field(default_factory=lambda: {"tests": 0, "feasible": 0, "empty_convex": 0, "no_witness": 0,
-                                                 "single_seconds": 0.0, "test_seconds": 0.0})
+                                                 "hinted": 0, "single_seconds": 0.0, "test_seconds": 0.0})
 
     def __post_init__(self):
         self.features = list(self.features)
@@ -118,6 +121,7 @@ class FeasibilityOracle:
         self._single: dict[tuple[int, int], CSpace | None] = {}
         self._holes: dict[tuple[int, int], tuple] = {}
         self._reduced: dict = {}
+        self._shadows = ShadowCache(self.sensor)
         self._max_inc = self.sensor.max_incidence
 
     # ------------------------------------------------------------------ spaces
@@ -139,7 +143,10 @@ class FeasibilityOracle:
                     space = c8_space(space, self.robot, sensor=self.sensor)
                 bodies = self._facing_bodies(f, space)
                 if bodies:
-                    space = space.subtract(*occlusion_holes(space, self.sensor, [f], bodies), label="C6")
+                    holes = self._shadows.holes(f, bodies, space, self._device_offsets(space))
+                    if holes is None:
+                        holes = occlusion_holes(space, self.sensor, [f], bodies)
+                    space = space.subtract(*holes, label="C6")
         self._single[key] = space
         if space is not None:
             self._holes[key] = _pack(space.holes)
@@ -216,50 +223,81 @@ class FeasibilityOracle:
 
     def witness(self, space: CSpace, r: int, n: int, best: bool, subset: Sequence[int] | None = None) -> Witness | None:
         """A witness pose of ``space`` (see the module docstring). ``best``: the candidate of
-        largest margin among the Chebyshev centre and ``n`` samples; otherwise the first found."""
+        largest margin among the Chebyshev centre and ``n`` samples; otherwise the Chebyshev
+        centre when it is a witness, else the best of ``n`` samples. ``subset``: the features
+        of a joint space of this oracle (faster hole test); None: any space."""
         conv = space.convex
         if conv.is_empty:
             return None
-        subset = tuple(subset) if subset is not None else None
         centre = conv.chebyshev[0][None]
         cand = centre if best is False else np.vstack([centre, conv.sample(n, self.rng)])
-        for attempt in range(2):
-            if subset is None:
-                margins = np.where(space.contains(cand), space.margin(cand), -1.0)
-            else:
-                margins = self.free_margin(r, subset, space, cand)
-            idx = np.flatnonzero(margins >= 0)
-            if len(idx):
-                pts, margins = cand[idx], margins[idx]
-                joints = None
-                if self.ik is not None:
-                    q = np.asarray(self.ik(space.poses(pts)), float).reshape(len(pts), 6)
-                    ok = np.all(np.isfinite(q), axis=1)
-                    pts, margins, joints = pts[ok], margins[ok], q[ok]
-                if len(pts):
-                    k = int(np.argmax(margins))
-                    return Witness(r, pts[k], float(margins[k]), None if joints is None else joints[k])
-            if best or attempt:
-                return None
-            cand = conv.sample(n, self.rng)
-        return None
+        pick = (lambda c: self._pick(space, r, subset, c)) if subset is not None else \
+            (lambda c: self._pick_any(space, r, c))
+        w = pick(cand)
+        if w is None and not best:
+            samples = conv.sample(n, self.rng)
+            for s in range(0, n, WITNESS_CHUNK):          # the first chunk holding a witness
+                w = pick(samples[s:s + WITNESS_CHUNK])
+                if w is not None:
+                    break
+        return w
 
-    def test(self, r: int, subset: Sequence[int]) -> Witness | None:
-        """Whether one viewpoint at rotation ``r`` acquires every feature of ``subset``."""
+    def _pick_any(self, space: CSpace, r: int, cand: FloatArray) -> Witness | None:
+        margins = np.where(space.contains(cand), space.margin(cand), -1.0)
+        idx = np.flatnonzero(margins >= 0)
+        if len(idx) == 0:
+            return None
+        pts, margins = cand[idx], margins[idx]
+        joints = None
+        if self.ik is not None:
+            q = np.asarray(self.ik(space.poses(pts)), float).reshape(len(pts), 6)
+            ok = np.all(np.isfinite(q), axis=1)
+            pts, margins, joints = pts[ok], margins[ok], q[ok]
+        if len(pts) == 0:
+            return None
+        k = int(np.argmax(margins))
+        return Witness(r, pts[k], float(margins[k]), None if joints is None else joints[k])
+
+    def test(self, r: int, subset: Sequence[int], hints: Sequence[FloatArray] = ()) -> Witness | None:
+        """Whether one viewpoint at rotation ``r`` acquires every feature of ``subset``.
+        ``hints``: positions tried first (witnesses of subsets): one that lies in the joint
+        space and is reachable is a witness without the Chebyshev LP."""
         t = time.perf_counter()
         self.stats["tests"] += 1
         space = self.joint(r, subset)
         w = None
-        if space is None or space.convex.is_empty:
-            self.stats["empty_convex"] += 1
-        else:
-            w = self.witness(space, r, self.n_witness, best=False, subset=subset)
-            if w is None:
-                self.stats["no_witness"] += 1
+        if space is not None and len(hints):
+            w = self._pick(space, r, subset, np.asarray(hints, float).reshape(-1, 3))
+            if w is not None:
+                self.stats["hinted"] += 1
+        if w is None:
+            if space is None or space.convex.is_empty:
+                self.stats["empty_convex"] += 1
+            else:
+                w = self.witness(space, r, self.n_witness, best=False, subset=subset)
+                if w is None:
+                    self.stats["no_witness"] += 1
         if w is not None:
             self.stats["feasible"] += 1
         self.stats["test_seconds"] += time.perf_counter() - t
         return w
+
+    def _pick(self, space: CSpace, r: int, subset, cand: FloatArray) -> Witness | None:
+        """The candidate of largest margin that lies in the joint space and is reachable."""
+        margins = self.free_margin(r, subset, space, cand)
+        idx = np.flatnonzero(margins >= 0)
+        if len(idx) == 0:
+            return None
+        pts, margins = cand[idx], margins[idx]
+        joints = None
+        if self.ik is not None:
+            q = np.asarray(self.ik(space.poses(pts)), float).reshape(len(pts), 6)
+            ok = np.all(np.isfinite(q), axis=1)
+            pts, margins, joints = pts[ok], margins[ok], q[ok]
+        if len(pts) == 0:
+            return None
+        k = int(np.argmax(margins))
+        return Witness(r, pts[k], float(margins[k]), None if joints is None else joints[k])
 
 
 def _pack(holes) -> tuple[FloatArray, FloatArray, np.ndarray]:
@@ -300,13 +338,13 @@ def maximal_feasible_sets(oracle: FeasibilityOracle, *, max_tests: int = MAX_TES
     levels: list[list[int]] = []
     found: list[FeasibleSet] = []
 
-    def run(r, subset):
+    def run(r, subset, hints=()):
         if oracle.stats["tests"] >= max_tests:
             raise PlanningBudgetError(
                 f"planning: the enumeration needs more than max_tests={max_tests} joint-space tests "
                 f"(at orientation {r + 1} of {m}, subsets of size {len(subset)}); plan fewer features "
                 "or a smaller orientation set, or raise the budget")
-        w = oracle.test(r, subset)
+        w = oracle.test(r, subset, hints)
         _count(levels, len(subset) - 1, 1, w is not None)
         return w
 
@@ -326,7 +364,7 @@ def maximal_feasible_sets(oracle: FeasibilityOracle, *, max_tests: int = MAX_TES
                     continue                                   # subtree covered by a found set
                 if tail:
                     full = head + tail
-                    wf = run(r, full)
+                    wf = run(r, full, [w.position] + [singles[f].position for f in tail])
                     if wf is not None:
                         candidates.append((full, wf))
                         continue
@@ -340,7 +378,7 @@ def maximal_feasible_sets(oracle: FeasibilityOracle, *, max_tests: int = MAX_TES
                     if any(cs <= set(c) for c, _ in candidates):
                         children.append((child, tail[a + 1:], None))
                         continue
-                    wc = run(r, child)
+                    wc = run(r, child, [w.position, singles[f].position])
                     if wc is None:
                         infeasible.append(cs)
                     else:
