@@ -2,7 +2,7 @@
 cell's analytic OPW IK (:mod:`envs.fanuc`) as the reachability test of every witness pose.
 
 This module lives in ``envs`` because the IK does: the planner itself imports no robot solver
-and takes the IK as a callable (:func:`cell_ik`). Output: the JSON of issue 11 (``--json``) and,
+and takes the IK as a callable (:func:`cell_ik`). Output: the plan JSON (``--json``; keys are a contract: added, never renamed) and,
 with ``--out``, ``plan.glb`` (the part, the occluders and one frustum per viewpoint and device
 in the viewpoint's colour), ``plan.png`` and ``plan.txt`` (the plan table).
 """

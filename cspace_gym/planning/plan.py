@@ -73,7 +73,7 @@ class Plan:
     stats: dict = field(default_factory=dict)
 
     def to_dict(self, scene: str = "", orientation_set: str = "") -> dict:
-        """The ``plan`` JSON (issue 11 keys; more may be added, none renamed)."""
+        """The ``plan`` JSON (its keys are a contract: more may be added, none renamed)."""
         return {
             "scene": scene, "features": list(self.features), "frame": "world", "units": "mm",
             "reference_device": self.reference_device, "orientation_set_size": self.orientation_set_size,

@@ -1,4 +1,4 @@
-# Inspection planning (issue 11): a machined housing with two pockets, two bosses and two ribs
+# Inspection planning: a machined housing with two pockets, two bosses and two ribs
 # (cspace_gym.parts, built with manifold3d; its convex cover comes from the same primitives), 15
 # planar 20 mm features on the top face, the pocket floors, the boss tops and the +y, -y and -x
 # side faces, seen by one ZEISS COMET Pro AE (camera s1 + fringe projector s2, both must see a
@@ -23,6 +23,9 @@ sensor:
       xyz: [217.0, 0.0, 8.0]
       euler_zyx: [0.0, -20.0, 0.0]
       planes: [[200, 284, 160], [600, 853, 480], [1000, 1422, 800]]
+  housings:                        # the COMET casing and its bracket, as in comet.yaml
+    - {name: comet, device: s1, shape: box, size: [330, 150, 160], xyz: [95, 0, -81]}
+    - {name: bracket, device: s1, shape: box, size: [60, 60, 69], xyz: [0, 0, -195.5]}
 object:
   name: housing
   xyz: [1200, 0, 300]
