@@ -12,9 +12,9 @@ coordinates is that shadow translated by minus the device's offset at the orient
 when it can meet the space's bounding ball. This is exact (the same occluded positions as
 ``occlusion_holes`` inside the frusta) and builds each hull once per plan.
 
-Surface points follow the same rule as ``occlusion_holes``: a point a body carries is lifted
-``surface_tolerance`` mm along the feature normal for that body. A lifted point inside a piece
-or inside the body falls back to ``occlusion_holes`` (signalled by ``None``).
+Surface points follow the same carrying rule as ``occlusion_holes``
+(:func:`cspace_gym.spaces.occlusion.sight_points`). A lifted point inside a piece or buried in
+the body falls back to ``occlusion_holes`` (signalled by ``None``).
 """
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ from ..cspace import CSpace
 from ..feature import Feature
 from ..polytope import Polytope
 from ..sensor import Sensor
-from ..spaces.occlusion import shadow_polytope
+from ..spaces.occlusion import shadow_polytope, sight_points
 from ..types import FloatArray
 
 #: Lift (mm) of a carried surface point, as in :func:`cspace_gym.spaces.occlusion.occlusion_holes`.
@@ -49,19 +49,15 @@ class ShadowCache:
         return self._cache[key]
 
     def _build(self, f: Feature, body) -> list[Polytope] | None:
-        G = f.surface_points
-        carried = body.carries(G, self.tol)
-        lifted = G + self.tol * f.normal
-        if carried.any() and body.contains(lifted[carried]).any():
-            return None
-        pts = np.where(carried[:, None], lifted, G)
         out = []
-        for g in pts:
+        for sp in sight_points(f, [body], self.tol)[body.name]:
+            if sp.buried:
+                return None
             for P, Q in zip(body.piece_polytopes, body.pieces):
-                v = -float(P.slack(g)[0])
+                v = -float(P.slack(sp.start)[0])
                 if v <= 1e-9:
                     return None
-                S = shadow_polytope(g, Q, (self.reach / v) * (1 + 1e-6) + 1e-6)
+                S = shadow_polytope(sp.start, Q, (self.reach / v) * (1 + 1e-6) + 1e-6)
                 if S is not None:
                     out.append(S)
         return out
