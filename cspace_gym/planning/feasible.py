@@ -322,13 +322,15 @@ def maximal_feasible_sets(oracle: FeasibilityOracle, *, max_tests: int = MAX_TES
     duplicates and sets contained in another rotation's set removed (first rotation kept).
 
     Per rotation it is Max-Miner (Bayardo 1998), the apriori level-wise search with lookahead:
-    a node of level k is a feasible *head* of k features and its *tail* (the candidate features
-    after the head's last one). First the lookahead ``head + tail`` is tested: when feasible,
-    every set of the subtree is feasible and it is recorded as a maximal candidate without
-    enumerating the subtree. Otherwise each child ``head + (f,)`` is tested unless it
-    contains a set known to be infeasible (apriori pruning of supersets) or lies inside a
-    maximal candidate already found (its whole subtree is feasible and covered). A head with
-    no feasible child is a maximal candidate. Candidates contained in another are dropped.
+    a node of level k is a feasible *head* of k features and its *tail* (features after the
+    head's last one, each feasible together with the head). First the lookahead
+    ``head + tail`` is tested: when feasible, every set of the subtree is feasible and it is
+    recorded as a maximal candidate without enumerating the subtree. Otherwise each child
+    ``head + (f,)`` is tested unless it contains a set known to be infeasible (apriori pruning
+    of supersets) or lies inside a candidate already found (then it is feasible untested); a
+    child's tail keeps only the later features whose child was feasible (a feature infeasible
+    with the head is infeasible with every superset of it). A head with no feasible child is a
+    maximal candidate. Candidates contained in another are dropped.
 
     Returns the sets and per-level counts ``{"levels": [[tested, feasible], ...]}`` (level k =
     sets of k + 1 features; a lookahead counts at the level of its size).
@@ -356,41 +358,60 @@ def maximal_feasible_sets(oracle: FeasibilityOracle, *, max_tests: int = MAX_TES
                 singles[i] = w
         infeasible: list[frozenset] = []
         candidates: list[tuple[tuple[int, ...], Witness]] = []
-        groups = [((i,), tuple(j for j in singles if j > i), w) for i, w in singles.items()]
+        groups = [((), tuple(sorted(singles)), None)] if singles else []
         while groups:
             nxt = []
             for head, tail, w in groups:
-                if any(set(head) | set(tail) <= set(c) for c, _ in candidates):
+                if not tail:
+                    candidates.append((head, w))
+                    continue
+                full = head + tail
+                if _covering(candidates, full) is not None:
                     continue                                   # subtree covered by a found set
-                if tail:
-                    full = head + tail
-                    wf = run(r, full, [w.position] + [singles[f].position for f in tail])
+                if len(tail) > 1:                              # lookahead: the whole subtree at once
+                    hints = ([w.position] if w is not None else []) + [singles[f].position for f in tail]
+                    wf = run(r, full, hints)
                     if wf is not None:
                         candidates.append((full, wf))
                         continue
                     infeasible.append(frozenset(full))
-                children = []
-                for a, f in enumerate(tail):
+                elif not head:
+                    candidates.append(((tail[0],), singles[tail[0]]))
+                    continue
+                ok = []
+                for f in tail:
                     child = head + (f,)
+                    if not head:
+                        ok.append((f, singles[f]))
+                        continue
                     cs = frozenset(child)
                     if any(bad <= cs for bad in infeasible):
-                        continue
-                    if any(cs <= set(c) for c, _ in candidates):
-                        children.append((child, tail[a + 1:], None))
-                        continue
-                    wc = run(r, child, [w.position, singles[f].position])
+                        continue                               # apriori: a subset is infeasible
+                    wc = _covering(candidates, child)
+                    if wc is None:
+                        wc = run(r, child, [w.position, singles[f].position])
                     if wc is None:
                         infeasible.append(cs)
                     else:
-                        children.append((child, tail[a + 1:], wc))
-                if not children:
+                        ok.append((f, wc))
+                if not ok:
                     candidates.append((head, w))
-                nxt += [c for c in children if c[2] is not None]
+                # Max-Miner tail pruning: a child's tail keeps only the features feasible with the head
+                nxt += [(head + (f,), tuple(g for g, _ in ok[a + 1:]), wc) for a, (f, wc) in enumerate(ok)]
             groups = nxt
         found += [FeasibleSet(r, s, w) for s, w in candidates]
         if progress is not None:
             progress(r + 1, m, oracle.stats["tests"])
     return _drop_dominated(found), {"levels": levels}
+
+
+def _covering(candidates, subset) -> Witness | None:
+    """The witness of a found set containing ``subset`` (it is a witness for the subset too)."""
+    ss = set(subset)
+    for c, w in candidates:
+        if ss <= set(c):
+            return w
+    return None
 
 
 def _count(levels, k, n_tested, n_feasible):
