@@ -46,18 +46,20 @@ import numpy as np
 
 from cspace_gym.housing import Housing
 from envs import fanuc
+from envs.patch import MIN_PATCH, PATCH_THICKNESS, feature_patch  # noqa: F401  (re-exported)
 from envs.sim import Simulator
 
 URDF = Path(__file__).resolve().parent / "assets" / "fanuc_m20ia.urdf"
 
 #: Thickness (mm) of a planar feature's patch, on top of the feature plane.
-PATCH_THICKNESS = 0.4
-#: Smallest patch side (mm), for point features (length 0).
-MIN_PATCH = 2.0
 #: Links that carry the sensor: not checked against its housings.
 SENSOR_CARRIERS = ("link_5", "link_6", "flange", "tool0")
 ROBOT = "robot"
 FLOOR = "floor"
+#: How far (mm) below the world origin unused task boxes are parked (:meth:`Cell.set_task_boxes`).
+PARK_MM = 1.0e6
+_PARK = np.eye(4)
+_PARK[2, 3] = -PARK_MM
 
 
 def _box_pose(R, lo, hi, T=np.eye(4)):
@@ -94,6 +96,9 @@ class Cell:
             self._add_housing(h)
         self._cell_bodies: list[str] = []   # everything the robot and the sensor must not hit
         self.feature_bodies: dict[str, str] = {}
+        self._task_boxes: list = []         # (body name, size key) of set_task_boxes
+        self._box_pool: dict = {}           # size key -> parked body names
+        self._box_count = 0
         for f in scene.features:   # before the object: TinyRenderer draws in creation order
             self._add_feature(f)     # and the surface behind then fails the depth test early
         self._add_mesh("object", scene.object_body)
@@ -123,14 +128,7 @@ class Cell:
 
     def _add_feature(self, f):
         name = f"feature:{f.name}"
-        side = max(float(f.length), MIN_PATCH)
-        if f.kind == "convex":
-            z_lo, z_hi = 0.0, float(f.height)
-        elif f.kind == "concave":
-            z_lo, z_hi = -float(f.height), -float(f.height) + PATCH_THICKNESS
-        else:
-            z_lo, z_hi = 0.0, PATCH_THICKNESS
-        T, half = _box_pose(np.eye(3), (-side / 2, -side / 2, z_lo), (side / 2, side / 2, z_hi), f.pose)
+        half, T = feature_patch(f)   # envs.patch: the geometry randomised tasks use too
         self.sim.create_box(name, half, T, rgba=(0.9, 0.3, 0.1, 1.0))
         self.feature_bodies[f.name] = name
         self._cell_bodies.append(name)
@@ -162,6 +160,43 @@ class Cell:
         name = name or f"occluder:{body.name}"
         self._add_mesh(name, body)
         return name
+
+    def set_task_boxes(self, boxes) -> None:
+        """Make ``boxes`` the cell's task boxes, replacing those of the previous call.
+
+        ``boxes``: ``(name, half_extents_mm, pose_mm, feature)`` per box (``feature``: the
+        name of the feature whose patch it is, else None), as :attr:`envs.tasks.Task.boxes`.
+        A pybullet body is created once per box size and then moved, never removed (creating a
+        body costs milliseconds, moving one microseconds); boxes of the previous call that
+        this one does not need are parked :data:`PARK_MM` below the world origin, outside
+        every frustum, and dropped from the collision check."""
+        active: dict = {}
+        for name, key in self._task_boxes:
+            active.setdefault(key, []).append(name)
+        old = {name for name, _ in self._task_boxes}
+        for feat in [f for f, n in self.feature_bodies.items() if n in old]:
+            del self.feature_bodies[feat]
+        self._task_boxes = []
+        for label, half, pose, feat in boxes:
+            key = tuple(np.round(np.asarray(half, float), 6).tolist())
+            if active.get(key):                      # already in the cell: move it
+                name = active[key].pop()
+                self.sim.set_body_pose(name, pose)
+            elif self._box_pool.get(key):            # parked: move it back in
+                name = self._box_pool[key].pop()
+                self._cell_bodies.append(name)
+                self.sim.set_body_pose(name, pose)
+            else:
+                self._box_count += 1
+                name = self.add_box(f"task{self._box_count}:{label}", half, pose)
+            self._task_boxes.append((name, key))
+            if feat is not None:
+                self.feature_bodies[feat] = name
+        for key, names in active.items():            # not needed by this task: park
+            for name in names:
+                self._cell_bodies.remove(name)
+                self._box_pool.setdefault(key, []).append(name)
+                self.sim.set_body_pose(name, _PARK)
 
     def remove(self, name: str) -> None:
         """Remove an extra body added by :meth:`add_box` / :meth:`add_body` (and its feature
