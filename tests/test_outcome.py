@@ -272,3 +272,28 @@ def test_observation_contents():
         if g in SCALES and g in gm and np.isfinite(gm[g]):
             assert obs["margins"][j] == pytest.approx(np.tanh(gm[g] / SCALES[g]), abs=1e-6)
     e.close()
+
+
+# ---------------------------------------------------------------------------- the cell methods the evaluation uses
+def test_cell_ik_placement_and_feature_boxes():
+    from cspace_gym.scene import load_scene
+    from envs import fanuc
+    from envs.cell import Cell
+
+    with Cell(load_scene("academic")) as cell:
+        q = np.array([10.0, 5.0, -10.0, 20.0, -40.0, 30.0])
+        T = cell.reached_pose(q)
+        np.testing.assert_allclose(T, cell.base @ fanuc.forward_kinematics(q) @ cell.mount)
+        assert np.array_equal(cell.q, np.zeros(6))                     # FK of given joints: no placement
+        sols = cell.ik_solutions(T, q)
+        assert len(sols) >= 2 and np.allclose(sols[0], q, atol=1e-6)   # nearest to q first
+        assert all(np.allclose(cell.reached_pose(s), T, atol=1e-6) for s in sols)
+        free = cell.place_first_collision_free(sols)
+        assert free is not None and np.array_equal(cell.q, free) and cell.collision_free()
+        assert cell.place_first_collision_free(np.zeros((0, 6))) is None
+        cell.add_box("extra:patch", (5.0, 5.0, 0.2), np.eye(4), feature="x1")
+        assert cell.feature_bodies["x1"] == "extra:patch"
+        with pytest.raises(ValueError, match="already has a body"):
+            cell.add_box("extra:patch2", (5.0, 5.0, 0.2), np.eye(4), feature="x1")
+        cell.remove("extra:patch")
+        assert "x1" not in cell.feature_bodies
