@@ -13,10 +13,12 @@ import json
 import os
 import time
 
-import gymnasium as gym
-import numpy as np
+os.environ.setdefault("OMP_NUM_THREADS", "1")        # one core: BLAS threads only contend
 
-import envs
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+
+import envs  # noqa: E402
 
 
 def rss_mb() -> float:
@@ -88,7 +90,7 @@ def run(steps: int, episodes: int) -> dict:
     for k in ("rejected_steps_per_s", "render_checked_steps_per_s", "mix_steps_per_s"):
         out[k.replace("_per_s", "_ratio_to_reference")] = out[k] / out["reference_per_s"]
     out["ids"] = {}
-    for env_id in [i for i in envs.ENV_IDS if "Dense" not in i]:
+    for env_id in [i for i in envs.ENV_IDS if "Dense" not in i] if episodes > 0 else []:
         e = gym.make(env_id)
         p, reach, textbook, wins, t_reset = [], [], [], 0, 0.0
         for s in range(episodes):
@@ -107,7 +109,91 @@ def run(steps: int, episodes: int) -> dict:
                               "textbook_blocked_share": 1.0 - float(np.mean(textbook)),
                               "oracle_one_step_success": wins / episodes, "reset_s_mean": t_reset / episodes}
         e.close()
+    out["reset_s"] = {}
+    for env_id in [i for i in envs.ENV_IDS if "Dense" not in i]:   # 20 consecutive seeded resets
+        e = gym.make(env_id)
+        e.reset(seed=0)
+        t = time.perf_counter()
+        for s in range(20):
+            e.reset(seed=30_000 + s)
+        out["reset_s"][env_id] = (time.perf_counter() - t) / 20
+        e.close()
     return out
+
+
+def _rejected_actions(vec, steps: int, rng) -> np.ndarray:
+    """(steps, n, 6) actions every sub-env's task rejects analytically."""
+    u = vec.unwrapped
+    out = np.empty((steps, vec.num_envs, 6), np.float32)
+    for i, task in enumerate(u.tasks):
+        while True:
+            a = rng.uniform(-1, 1, size=(4 * steps, 6))
+            a = a[~task.check.ok(task.action_map.poses(a))]
+            if len(a) >= steps:
+                out[:, i] = a[:steps]
+                break
+    return out
+
+
+def vector_rates(env_id: str, n: int, steps: int, rng, n_render: int = 16, render_steps: int = 10) -> dict:
+    """Native vector env (horizon huge): sub-env steps/s with every action analytically rejected
+    (n sub-envs), and with every action in its task's joint C-space (``n_render`` sub-envs, a
+    valid action of each task's statistics; a success ends the episode, so the next step resets
+    every sub-env: only the steps that render are timed); reset time of all n sub-envs."""
+    vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", horizon=10 ** 9)
+    t = time.perf_counter()
+    vec.reset(seed=0)
+    out = {"n": n, "reset_all_s": time.perf_counter() - t}
+    rej = _rejected_actions(vec, steps, rng)
+    vec.step(rej[0])
+    t = time.perf_counter()
+    for k in range(1, steps):
+        vec.step(rej[k])
+    out["rejected_steps_per_s"] = (steps - 1) * n / (time.perf_counter() - t)
+    vec.close()
+    vec = gym.make_vec(env_id, num_envs=n_render, vectorization_mode="vector_entry_point", horizon=10 ** 9)
+    vec.reset(seed=0)
+    u = vec.unwrapped
+    rendered, t_render = 0, 0.0
+    for _ in range(2 * render_steps):
+        acc = np.zeros((n_render, 6), np.float32)
+        for i, task in enumerate(u.tasks):
+            va = task.stats.get("valid_actions", np.zeros((0, 6)))
+            acc[i] = va[0] if len(va) else 0.0
+        t = time.perf_counter()
+        *_, info = vec.step(acc)
+        dt = time.perf_counter() - t
+        r = int(sum(v is not None for v in info["render_ok"]))
+        if r == n_render:                    # a step with no reset: every sub-env rendered
+            rendered, t_render = rendered + r, t_render + dt
+    out["render_n"] = n_render
+    out["render_checked_steps_per_s"] = rendered / t_render if t_render else float("nan")
+    out["render_checked_timed_steps"] = rendered
+    vec.close()
+    return out
+
+
+def panda_reach(steps: int = 1000) -> dict | None:
+    """panda-gym's PandaReach-v3 (pybullet, 20 substeps a step): steps/s and reset time."""
+    try:
+        import panda_gym  # noqa: F401
+    except ImportError:
+        return None
+    e = gym.make("PandaReach-v3")
+    e.reset(seed=0)
+    acts = np.random.default_rng(0).uniform(-1, 1, (steps, *e.action_space.shape)).astype(np.float32)
+    t = time.perf_counter()
+    for a in acts:
+        *_, te, tr, _ = e.step(a)
+        if te or tr:
+            e.reset()
+    rate = steps / (time.perf_counter() - t)
+    t = time.perf_counter()
+    for s in range(50):
+        e.reset(seed=s)
+    reset = (time.perf_counter() - t) / 50
+    e.close()
+    return {"steps_per_s": rate, "reset_s": reset}
 
 
 def random_agent_rate(env_id: str, episodes: int) -> dict:
@@ -131,11 +217,31 @@ def main() -> int:
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--random-episodes", type=int, default=1000)
+    ap.add_argument("--vector-n", type=int, default=256)
+    ap.add_argument("--vector-steps", type=int, default=20)
+    ap.add_argument("--skip-families", action="store_true", help="skip the per-id task-family figures")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    out = run(args.steps, args.episodes)
-    out["random_agent"] = {i: random_agent_rate(i, args.random_episodes)
-                           for i in ("CSpaceGym/ViewpointSearch-v0", "CSpaceGym/ViewpointSearchRandom-v0")}
+    out = run(args.steps, 0 if args.skip_families else args.episodes)
+    if not args.skip_families:
+        out["random_agent"] = {i: random_agent_rate(i, args.random_episodes)
+                               for i in ("CSpaceGym/ViewpointSearch-v0", "CSpaceGym/ViewpointSearchRandom-v0")}
+    out["panda_reach"] = panda_reach()
+    rng = np.random.default_rng(1)
+    out["vector"] = {}
+    for env_id in [i for i in envs.ENV_IDS if "Dense" not in i]:
+        v = vector_rates(env_id, args.vector_n, args.vector_steps, rng)
+        v["rejected_ratio_to_single_env"] = v["rejected_steps_per_s"] / out["rejected_steps_per_s"]
+        v["render_checked_ratio_to_single_env"] = v["render_checked_steps_per_s"] / out["render_checked_steps_per_s"]
+        if out["panda_reach"]:
+            v["rejected_ratio_to_panda_reach"] = v["rejected_steps_per_s"] / out["panda_reach"]["steps_per_s"]
+            v["render_checked_ratio_to_panda_reach"] = (v["render_checked_steps_per_s"]
+                                                        / out["panda_reach"]["steps_per_s"])
+        out["vector"][env_id] = v
+        print(env_id, json.dumps(v), flush=True)
+    if out["panda_reach"]:
+        for k in ("rejected_steps_per_s", "render_checked_steps_per_s", "mix_steps_per_s"):
+            out[k.replace("_per_s", "_ratio_to_panda_reach")] = out[k] / out["panda_reach"]["steps_per_s"]
     print(json.dumps(out, indent=2))
     if args.json:
         with open(args.json, "w") as f:

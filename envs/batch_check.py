@@ -273,7 +273,9 @@ class BatchCheck:
                 todo = sorted(self._dirty)
             for i in todo:
                 self._fill(a, i, self._slots[i])
-            a["pair_Axyz"] = [np.ascontiguousarray(a["pair_A"][..., j]) for j in range(3)]  # gathers stay contiguous
+            Fc = a["pair_A"].shape[2]         # flat (slot * Q + pair, Fc) rows: np.take gathers them fast
+            a["pair_Axyz"] = [np.ascontiguousarray(a["pair_A"][..., j]).reshape(-1, Fc) for j in range(3)]
+            a["pair_num2"] = a["pair_num"].reshape(-1, Fc)
             a["pairT_G"] = np.ascontiguousarray(np.moveaxis(a["pair_G"], 2, 0))                  # (3, N, Q)
             a["pairT_w"] = np.ascontiguousarray(np.moveaxis(a["pair_c"] - a["pair_G"], 2, 0))[:, :, None]
             shells: dict = {}                # distinct shells (the slots of one scene share one)
@@ -337,12 +339,14 @@ class BatchCheck:
         t = np.clip((d[0] * w[0] + d[1] * w[1] + d[2] * w[2]) / np.maximum(dd, 1e-300), 0.0, 1.0)
         q0, q1, q2 = t * d[0] - w[0], t * d[1] - w[1], t * d[2] - w[2]
         seg = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2) - a["pair_r"][:, None]   # clearance from the sphere
-        n_, d_, q_ = np.nonzero(seg <= 0)
-        if len(n_):
-            dx, dy, dz = d[:, n_, d_, q_][:, :, None]             # (k, 1) each
-            Ax, Ay, Az = a["pair_Axyz"]                           # (N, Q, Fc) each
-            den = Ax[n_, q_] * dx + Ay[n_, q_] * dy + Az[n_, q_] * dz          # (k, Fc)
-            seg[n_, d_, q_] = -envelope_max(a["pair_num"][n_, q_].T, den.T)
+        N, D, Q = seg.shape
+        idx = np.flatnonzero(seg <= 0)                        # segments that meet their sphere
+        if len(idx):
+            pair = (idx // (D * Q)) * Q + idx % Q                 # (slot, pair) row of the packed pairs
+            dx, dy, dz = (np.take(d[j].reshape(-1), idx)[:, None] for j in range(3))
+            Ax, Ay, Az = (np.take(x, pair, axis=0) for x in a["pair_Axyz"])   # (k, Fc) each
+            den = Ax * dx + Ay * dy + Az * dz
+            seg.reshape(-1)[idx] = -envelope_max(np.take(a["pair_num2"], pair, axis=0).T, den.T)
         m = seg.min(axis=2)
         m[a["no_pairs"]] = np.inf
         m[a["buried"]] = -np.inf

@@ -174,26 +174,32 @@ class RenderCheck:
             return RenderResult([f.name for f in feats], {}, reachable=False)
         poses = cell.device_poses()
         out = RenderResult([f.name for f in feats], {}, True, cell.q.copy(), cell.reached_pose())
+        frames = self._link_origins()                 # one robot placement for every device
         for dev in (self.devices if devices is None else devices):
-            out.devices[dev] = self._check_device(dev, poses[dev], feats, return_images)
+            out.devices[dev] = self._check_device(dev, poses[dev], feats, return_images, frames)
         return out
 
-    def _camera_pose(self, T_dev):
-        """The device pose, moved CAMERA_NUDGE_MM back along its axis if its origin is that
-        close to a robot link frame (TinyRenderer can hang there, bullet3 #2297)."""
+    def _link_origins(self) -> np.ndarray:
+        """World origins (m, 3) of the robot's link frames, tool0 and base at the current joints."""
         frames = self.cell.base @ fanuc.link_frames(self.cell.q)
-        tool0 = self.cell.base @ fanuc.forward_kinematics(self.cell.q)
-        origins = np.vstack([frames[:, :3, 3], tool0[:3, 3], self.cell.base[:3, 3]])
+        tool0 = frames[5] @ fanuc.T_FLANGE_TOOL0
+        return np.vstack([frames[:, :3, 3], tool0[:3, 3], self.cell.base[:3, 3]])
+
+    def _camera_pose(self, T_dev, origins=None):
+        """The device pose, moved CAMERA_NUDGE_MM back along its axis if its origin is that
+        close to a robot link frame (TinyRenderer can hang there, bullet3 #2297). ``origins``:
+        :meth:`_link_origins`, computed once per check for all devices."""
+        origins = self._link_origins() if origins is None else origins
         if np.min(np.linalg.norm(origins - T_dev[:3, 3], axis=1)) >= CAMERA_NUDGE_MM:
             return T_dev
         T = T_dev.copy()
         T[:3, 3] -= CAMERA_NUDGE_MM * T[:3, 2]
         return T
 
-    def _check_device(self, dev, T_dev, feats, return_images):
+    def _check_device(self, dev, T_dev, feats, return_images, origins=None):
         t0 = time.perf_counter()
         sim = self.cell.sim
-        T_true, T_dev = T_dev, self._camera_pose(T_dev)
+        T_true, T_dev = T_dev, self._camera_pose(T_dev, origins)
         R, o = T_dev[:3, :3], T_dev[:3, 3]
         A, b = self._lateral[dev]
         pts, idx, vis, rdep, tol, hid, imgs = [], [], [], [], [], [], []

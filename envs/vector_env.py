@@ -156,6 +156,7 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         self._tilt, self._alpha = np.zeros(n), np.zeros(n)
         self._base = _Columns(n)                       # the reset info of every sub-env
         self._autoreset = np.zeros(n, bool)
+        self._ready = False                            # every sub-env has a task (after reset)
         self._closed = False
 
     # ------------------------------------------------------------------ reset
@@ -194,6 +195,7 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         for i, s in enumerate(seeds):
             self._reset_one(i, s, options)
         self._autoreset[:] = False
+        self._ready = True
         return self._observations(), self._base.view(np.ones(self.num_envs, bool))
 
     def _observations(self) -> dict:
@@ -219,7 +221,7 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
             self._installed = task
 
     def step(self, actions):
-        if any(t is None for t in self.tasks):
+        if not self._ready:
             raise RuntimeError("call reset() before step()")
         n = self.num_envs
         resetting = self._autoreset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
@@ -233,7 +235,8 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         nearest = np.argmin(dist, axis=1)
         ik_ok = valid.any(axis=1)
         joints = np.where(ik_ok[:, None], sols[np.arange(n), nearest], self._q)
-        checked = np.where(ik_ok[:, None, None], cell.base @ fanuc.forward_kinematics(joints) @ cell.mount, poses)
+        reached = cell.base @ fanuc.forward_kinematics(joints) @ cell.mount       # FK of the new joints
+        checked = np.where(ik_ok[:, None, None], reached, poses)
         margins = self.check.margins(checked)
         sat = satisfied_arrays(margins)
         in_cspace = np.logical_and.reduce(list(sat.values()))
@@ -252,7 +255,7 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
             task = self.tasks[i]
             self._install(task)
             out = evaluate_pose(task, cell, self.core.renderer, poses[i], self._q[i], self.confirm)
-            joints[i] = out.joints
+            joints[i], reached[i] = out.joints, out.reached
             success[i] = out.success
             rew[i] = reward(out, self.reward_mode, self.horizon)
             c_vec[i], m_vec[i] = outcome_vectors(out.groups, out.margins)
@@ -260,7 +263,6 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         self._q[stepped] = joints[stepped]
         terminated = success & stepped
         truncated = ~terminated & (self._steps >= self.horizon) & stepped
-        reached = cell.base @ fanuc.forward_kinematics(self._q) @ cell.mount
         obs_step = {"sensor_pose": np.clip(np.concatenate([reached[:, :3, 3] / 1000.0,
                                                           reached[:, :3, :3].reshape(n, 9)], axis=1),
                                            -10, 10).astype(np.float32),

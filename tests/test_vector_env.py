@@ -90,7 +90,7 @@ def test_vector_env_equals_single_envs(env_id):
 
 
 def test_vector_env_same_step_autoreset():
-    _run("CSpaceGym/ViewpointSearchRandom-v0", "same_step", seed=3, horizon=2)
+    _run("CSpaceGym/ViewpointSearchRandom-v0", "same_step", seed=3, steps=5, horizon=2)
 
 
 def test_vector_env_delta_and_analytic_confirm():
