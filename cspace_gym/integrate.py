@@ -31,7 +31,7 @@ import numpy as np
 from .bodies import Body, occluders_per_feature
 from .cspace import CSpace
 from .feature import Feature
-from .orientation import OrientationRange
+from .orientation import OrientationRange, RangeGrid
 from .sensor import Sensor
 from .spaces.occlusion import occlusion_holes
 from .spaces.orientation_space import certification_tightening
@@ -133,13 +133,15 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
     err = sensor.kinematic_error if kinematic_error is True else (None if kinematic_error is False else kinematic_error)
     origins = np.array([f.position for f in feats])
     points = np.vstack([f.surface_points for f in feats])
-    theta = certify[0].cell_deviation(certify[1]) if certify is not None else 0.0
+    grid = RangeGrid.from_rotations(certify[0], certify[1], R) if certify is not None else None
+    theta = grid.theta if grid is not None else 0.0
+    kappa = grid.kappa if grid is not None else 0.0
 
     def run(pframe: str | None, record: bool) -> tuple[CSpace | None, list[Step], str | None, float]:
         steps: list[Step] = []
         total = 0.0
-        tight = {(d, acc): certification_tightening(sensor, d, pframe, theta, err, acc) if theta else 0.0
-                 for d in devs for acc in (False, True)}
+        tight = {(d, acc): certification_tightening(sensor, d, pframe, grid.orientations, grid.step, err, acc)
+                 if grid is not None else 0.0 for d in devs for acc in (False, True)}
 
         def dev(d, pts, rots, accuracy=False, kin=None, label="C"):
             return device_space(sensor, d, pts, rots, frame=pframe, accuracy=accuracy, kinematic_error=kin,
@@ -148,8 +150,8 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
         ref_dev = sensor.device(ref)
         plan: list[tuple[str, str, Callable[[CSpace | None], CSpace | None]]] = [
             ("C1", f"frustum + feature position ({ref}, 1 orientation)", lambda cur: dev(ref, origins, R[:1])),
-            ("C2", f"{len(R)} orientation(s)" + (" certified range" if theta else "") + _incidence_note(sensor, devs),
-             lambda cur: None if not _incidence_ok(sensor, devs, feats, R, np.degrees(theta))
+            ("C2", f"{len(R)} orientation(s)" + (" certified range" if grid else "") + _incidence_note(sensor, devs),
+             lambda cur: None if not _incidence_ok(sensor, devs, feats, R, np.degrees(theta), kappa)
              else dev(ref, origins, R)),
             ("C3", f"feature geometry of {len(feats)} feature(s)" + (" (C9)" if len(feats) > 1 else ""),
              lambda cur: dev(ref, points, R)),
@@ -229,17 +231,22 @@ def _incidence_note(sensor: Sensor, devs: Sequence[str]) -> str:
 
 
 def _incidence_ok(sensor: Sensor, devs: Sequence[str], feats: Sequence[Feature], R: FloatArray,
-                  slack_deg: float = 0.0) -> bool:
-    """Every orientation respects every device's maximal incidence for every feature (C2);
-    ``slack_deg`` is the certified range's cell deviation (an orientation of the range tilts at
-    most that much more than its grid node)."""
+                  slack_deg: float = 0.0, kappa: float = 0.0) -> bool:
+    """Every orientation respects every device's maximal incidence for every feature (C2).
+    For a certified range either bound suffices: ``slack_deg``, the cell deviation (an
+    orientation of the range tilts at most that much more than its nearest grid node), or the
+    interpolation bound ``kappa``: cos(incidence) = -n . z_d is linear in the rotated optical
+    axis, so over a cell it is at least its smallest corner value minus ``kappa``."""
     for d in devs:
         lim = sensor.device(d).max_incidence
         if lim is None:
             continue
         R_d = R @ sensor.device_in_reference(d)[:3, :3]
         for f in feats:
-            if np.any(incidence_angle(f.normal, R_d[:, :, 2]) + slack_deg > lim):
+            inc = incidence_angle(f.normal, R_d[:, :, 2])
+            nearest = np.all(inc + slack_deg <= lim)
+            interpolated = np.all(np.cos(np.radians(inc)) - kappa >= np.cos(np.radians(lim)))
+            if not (nearest or interpolated):
                 return False
     return True
 
