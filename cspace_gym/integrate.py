@@ -178,7 +178,8 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
                 holes = []
                 for f in feats:
                     holes += occlusion_holes(cur, sensor, [f], per_feature[f.name], devices=devs, method=occlusion,
-                                             ray_step_deg=ray_step_deg, surface_tolerance=surface_tolerance)
+                                             ray_step_deg=ray_step_deg, surface_tolerance=surface_tolerance,
+                                             orientations=grid)
                 return cur.subtract(*holes, label="C6")
 
             plan.append(("C6", f"occlusion ({occlusion}), {n_bodies} bodies, {len(devs)} devices", occlude))

@@ -20,6 +20,7 @@ from .types import ArrayLike, BoolArray, FloatArray
 #: Below this inscribed radius (mm) a polytope is treated as empty (measure zero).
 EMPTY_RADIUS = 1e-7
 _CHUNK = 4096
+_CHUNK_ENTRIES = 1 << 20     # at most this many (point, row) products at once (8 MB blocks)
 
 
 class Polytope:
@@ -89,9 +90,10 @@ class Polytope:
         Inside the polytope it is the distance to the nearest facet plane."""
         p = np.atleast_2d(np.asarray(points, dtype=float))
         out = np.empty(len(p))
-        for s in range(0, len(p), _CHUNK):
-            chunk = p[s:s + _CHUNK]
-            out[s:s + _CHUNK] = np.min(self.b[None, :] - chunk @ self.A.T, axis=1)
+        step = max(1, min(_CHUNK, _CHUNK_ENTRIES // max(1, len(self.A))))   # bounded (points x rows) block
+        for s in range(0, len(p), step):
+            chunk = p[s:s + step]
+            out[s:s + step] = np.min(self.b[None, :] - chunk @ self.A.T, axis=1)
         return out
 
     def contains(self, points: ArrayLike, tol: float = 0.0) -> BoolArray:

@@ -52,6 +52,7 @@ from ..bodies import Body, ray_backend
 from ..check import device_poses
 from ..cspace import CSpace
 from ..feature import Feature
+from ..orientation import RangeGrid
 from ..polytope import Polytope
 from ..sensor import Sensor
 from ..types import ArrayLike, BoolArray, FloatArray
@@ -113,6 +114,37 @@ def _can_meet(g, Q, c, r) -> bool:
     return np.arccos(np.clip(cosang, -1, 1)) <= np.arcsin(min(1.0, r / D)) + np.arcsin(min(1.0, rho / E)) + 1e-9
 
 
+def _offset_sets(space: CSpace, sensor: Sensor, devices, grid: RangeGrid | None, tolerance: float):
+    """Where the device origins are relative to the position, as ``(device, offsets (k, 3),
+    eps)`` entries. A finite orientation set gives one entry per distinct offset R_P t_P_d
+    (k = 1; one entry for a device at the positioning frame's origin, whatever the number of
+    orientations); a certified range one entry per device, a cover: for every orientation of
+    the range the offset lies in ``hull(offsets)`` grown by ``eps`` (:meth:`RangeGrid.swept`)."""
+    names = sensor.device_names if devices is None else list(devices)
+    out = []
+    for name in names:
+        geo = frame_geometry(sensor, name, space.frame)
+        if grid is None:
+            off = space.rotations @ geo.t_P_d
+            _, first = np.unique(np.round(off, 9), axis=0, return_index=True)
+            out += [(name, off[i:i + 1], 0.0) for i in np.sort(first)]
+        else:
+            off, eps = grid.swept(geo.R_ref_P @ geo.t_P_d, tolerance)
+            out.append((name, off, eps))
+    return out
+
+
+def _unique_holes(holes: list[Polytope]) -> list[Polytope]:
+    """Holes without repeats (same object or the same rows), first occurrence order."""
+    seen, out = set(), []
+    for h in holes:
+        key = (h.A.shape, np.round(h.A, 12).tobytes(), np.round(h.b, 9).tobytes())
+        if key not in seen:
+            seen.add(key)
+            out.append(h)
+    return out
+
+
 def _settings(space: CSpace, sensor: Sensor, devices):
     """(device, R_P, R_d, offset) per device and rotation: device origin = position + offset."""
     names = sensor.device_names if devices is None else list(devices)
@@ -148,10 +180,10 @@ def _surface(features, bodies, tol):
 
 
 # ---------------------------------------------------------------------------- methods
-def _exact_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, info):
+def _exact_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, info, grid, sweep_tol):
     c0, r = _ball(space.convex)
-    settings = _settings(space, sensor, devices)
-    holes, skipped, clipped = [], 0, 0
+    offsets = _offset_sets(space, sensor, devices, grid, sweep_tol)
+    holes, skipped, clipped, swept = [], 0, 0, 0
     surf = _surface(features, bodies, tol)
     for body in bodies:
         for g_eff, g, n, carried, buried in surf[body.name]:
@@ -169,18 +201,26 @@ def _exact_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, in
                     if P.is_empty:
                         continue
                     Q, v = P.vertices, -float(P.slack(g_eff)[0])
-                for _, _, _, off in settings:
-                    c = c0 + off
-                    if not _can_meet(g_eff, Q, c, r):
+                for _, off, eps in offsets:
+                    # device origins p + off(e) lie in the ball (c0 + m, r + spread)
+                    m = off.mean(axis=0)
+                    c = c0 + m
+                    rr = r + float(np.linalg.norm(off - m, axis=1).max()) + eps
+                    if not _can_meet(g_eff, Q, c, rr):
                         skipped += 1
                         continue
-                    T = max(1.0, (np.linalg.norm(c - g_eff) + r) / v) * (1 + 1e-6) + 1e-6
+                    T = max(1.0, (np.linalg.norm(c - g_eff) + rr) / v) * (1 + 1e-6) + 1e-6
                     S = shadow_polytope(g_eff, Q, T)
-                    if S is None or S.slack(c)[0] < -r:
+                    if S is None or S.slack(c)[0] < -rr:
                         skipped += 1
                         continue
-                    holes.append(S.translate(-off))
-    info.update(shadows=len(holes), skipped=skipped, clipped=clipped)
+                    if len(off) == 1 and eps == 0.0:
+                        holes.append(S.translate(-off[0]))
+                    else:                           # S - (hull(off) + ball(eps)): swept over the range
+                        H = Polytope.from_points((S.vertices[:, None, :] - off[None]).reshape(-1, 3))
+                        holes.append(Polytope(H.A, H.b + eps * np.linalg.norm(H.A, axis=1), normalize=False))
+                        swept += 1
+    info.update(shadows=len(holes), skipped=skipped, clipped=clipped, swept=swept)
     return holes
 
 
@@ -199,7 +239,7 @@ def _grid_directions(g, V, R_d, step):
     return dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
 
 
-def _paper_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, info):
+def _paper_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, info, grid, sweep_tol):
     if not ray_step_deg > 0:
         raise ValueError(f"occlusion: ray_step_deg must be positive, got {ray_step_deg}")
     c0, r = _ball(space.convex)
@@ -243,31 +283,52 @@ OCCLUSION_METHODS = {"exact": _exact_holes, "paper": _paper_holes}
 # ---------------------------------------------------------------------------- public API
 def occlusion_holes(space: CSpace, sensor: Sensor, features: Feature | Sequence[Feature], bodies: Sequence[Body], *,
                     devices: Sequence[str] | None = None, method: str = "exact", ray_step_deg: float = 0.5,
-                    surface_tolerance: float = 0.5, info: dict | None = None) -> list[Polytope]:
+                    surface_tolerance: float = 0.5, orientations: RangeGrid | None = None,
+                    sweep_tolerance: float = 1.0, info: dict | None = None) -> list[Polytope]:
     """The occlusion space C6^occl(f, C, R, K) (paper Eq. CV3-1) as a list of convex holes in
     the positioning frame of ``space``, for all imaging devices ``devices`` (default all),
     every surface point of ``features`` and every body. ``method``: ``"exact"`` (shadow
-    volumes) or ``"paper"`` (Alg. CV6 ray grid, ``ray_step_deg``). ``info``, when given, is
-    filled with counts (shadows, skipped, rays, hits) and the ray backend that ran."""
+    volumes) or ``"paper"`` (Alg. CV6 ray grid, ``ray_step_deg``).
+
+    Orientations. Without ``orientations`` the holes hold for each of ``space.rotations``; a
+    shadow is made once per distinct device offset (a device at the positioning frame's origin
+    has one whatever the number of orientations), and identical holes are returned once. With
+    ``orientations`` (the certified range ``space`` was built on) the exact holes hold for every
+    orientation of the range: a device whose origin moves with the orientation gets one hole
+    per shadow, the shadow minus the cover of its offsets over the range, ``S - (hull(offsets) +
+    ball(eps))`` with ``eps <= sweep_tolerance`` mm (:meth:`RangeGrid.swept`); the paper method
+    still makes its ray grid per node of ``space.rotations``.
+
+    ``info``, when given, is filled with counts (shadows, swept, skipped, rays, hits,
+    duplicates removed) and the ray backend that ran."""
     if method not in OCCLUSION_METHODS:
         raise ValueError(f"occlusion: method must be one of {sorted(OCCLUSION_METHODS)}, got {method!r}")
+    if orientations is not None and not isinstance(orientations, RangeGrid):
+        raise ValueError(f"occlusion: orientations must be a cspace_gym.orientation.RangeGrid, "
+                         f"got {type(orientations).__name__}")
+    if not (np.isfinite(sweep_tolerance) and sweep_tolerance > 0):
+        raise ValueError(f"occlusion: sweep_tolerance must be a positive number of mm, got {sweep_tolerance}")
     info = {} if info is None else info
     info["method"] = method
     bodies = list(bodies)
     if not bodies or space.convex.is_empty:
         return []
-    return OCCLUSION_METHODS[method](space, sensor, features, bodies, devices, ray_step_deg,
-                                     float(surface_tolerance), info)
+    holes = OCCLUSION_METHODS[method](space, sensor, features, bodies, devices, ray_step_deg,
+                                      float(surface_tolerance), info, orientations, float(sweep_tolerance))
+    unique = _unique_holes(holes)
+    info["duplicates"] = len(holes) - len(unique)
+    return unique
 
 
 def c6_space(space: CSpace, sensor: Sensor, features: Feature | Sequence[Feature], bodies: Sequence[Body], *,
              devices: Sequence[str] | None = None, method: str = "exact", ray_step_deg: float = 0.5,
-             surface_tolerance: float = 0.5) -> CSpace:
+             surface_tolerance: float = 0.5, orientations: RangeGrid | None = None) -> CSpace:
     """``space \\ C6^occl`` (Eq. CV6-Difference, Alg. CV6 step 8), labelled ``"C6"``; the
     holes' provenance is in ``meta["occlusion"]``."""
     info: dict = {}
     holes = occlusion_holes(space, sensor, features, bodies, devices=devices, method=method,
-                            ray_step_deg=ray_step_deg, surface_tolerance=surface_tolerance, info=info)
+                            ray_step_deg=ray_step_deg, surface_tolerance=surface_tolerance,
+                            orientations=orientations, info=info)
     out = space.subtract(*holes, label="C6")
     return replace(out, meta={**space.meta, "occlusion": info})
 
