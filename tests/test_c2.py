@@ -230,7 +230,7 @@ def test_range_grid_checks_its_rotations(f1):
                                               ("10/10/10", "s1", "tcp"), ("10/10/10", "s2", None),
                                               ("10/5/5", "s2", "tcp")])
 def test_certified_range_keeps_the_robust_set(comet, f1, rng, box, device, frame):
-    """Issue target: certified volume >= 90 % of the robust set (Monte Carlo over 2000
+    """Target: certified volume >= 90 % of the robust set (Monte Carlo over 2000
     orientations of the range, ``c2_sampled``, an outer estimate) for boxes up to +-10 deg per
     axis, camera and projector, lens and TCP frames; and every extreme viewpoint of the
     certified space is valid for all of those orientations."""
