@@ -1,6 +1,7 @@
 """Output files of a plan: ``plan.glb`` (the part, the occluders, the features and, per
 viewpoint, the frustum of every device in the viewpoint's own colour), ``plan.png`` (a
-matplotlib picture of the same, reference-device frusta only) and ``plan.txt`` (the table)."""
+matplotlib picture of the same: per viewpoint the reference device's pyramid up to its middle
+viewing plane) and ``plan.txt`` (the table)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -68,14 +69,17 @@ def _picture(path: Path, scene, plan) -> None:
     for k, vp in enumerate(plan.viewpoints):
         c = np.array(COLOURS[k % len(COLOURS)]) / 255
         T = vp.pose
-        W = fr.vertices @ T[:3, :3].T + T[:3, 3]
-        for w in W[-4:]:
+        V = fr.vertices
+        plane = V[4:8] if len(V) == 12 else V[-4:]          # the middle viewing plane (or the far one)
+        W = plane @ T[:3, :3].T + T[:3, 3]
+        for w in W:
             ax.plot(*np.stack([T[:3, 3], w]).T, color=c, lw=0.7)
+        ax.plot(*np.vstack([W, W[:1]]).T, color=c, lw=0.9)
         ax.scatter(*T[:3, 3], color=c, s=40)
         ax.text(*T[:3, 3], f" {k + 1}", color=c)
         pts = np.vstack([by_name[n].surface_points for n in vp.features])
         ax.scatter(*pts.T, color=c, s=10)
-        allp += [W[-4:], T[:3, 3][None]]
+        allp += [W, T[:3, 3][None]]
     lost = [by_name[n].surface_points for n in plan.uncoverable if n in by_name]
     if lost:
         ax.scatter(*np.vstack(lost).T, color="black", marker="x", s=20)
@@ -84,6 +88,7 @@ def _picture(path: Path, scene, plan) -> None:
     ax.set_xlim(c[0] - r, c[0] + r)
     ax.set_ylim(c[1] - r, c[1] + r)
     ax.set_zlim(c[2] - r, c[2] + r)
+    ax.view_init(elev=28, azim=-125)
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
     ax.set_zlabel("z [mm]")
