@@ -3,7 +3,8 @@ for the orientation set O (maximal feasible subsets per orientation, minimum set
 HiGHS with its LP bound, greedy and one-per-feature baselines, a joint-space tour).
 See ``docs/planning.md``."""
 from .cover import Cover, greedy_cover, min_cover
-from .feasible import FeasibilityOracle, FeasibleSet, PlanningBudgetError, Witness, maximal_feasible_sets
+from .enumerate import maximal_feasible_sets
+from .feasible import FeasibilityOracle, FeasibleSet, PlanningBudgetError, Witness
 from .orientations import cone_eulers, incidence_cone_grid, orientation_set
 from .plan import Plan, Viewpoint, plan_scene, plan_viewpoints
 from .tour import Tour, joint_distance, plan_tour

@@ -50,7 +50,8 @@ def incidence_matrix(sets: Sequence[Sequence[int]], features: Sequence[int]) -> 
 
 def min_cover(sets: Sequence[Sequence[int]], features: Sequence[int], *, time_limit: float = 60.0) -> Cover:
     """Exact minimum cover of ``features`` by ``sets`` (module docstring). ``status``:
-    ``optimal``; ``time_limit`` (the best cover HiGHS found and the bound); ``infeasible`` when
+    ``optimal``; ``time_limit`` (the best cover HiGHS found, or the greedy cover when it found
+    none yet, and the bound); ``infeasible`` when
     some feature is in no set or no feature is given (then ``chosen`` is empty)."""
     if not time_limit > 0:
         raise ValueError(f"planning: time_limit must be positive (seconds), got {time_limit}")

@@ -1,5 +1,4 @@
-"""Which subsets of features one viewpoint can acquire: the joint C-space test and the apriori
-(level-wise) enumeration of the maximal feasible subsets per orientation.
+"""Which subsets of features one viewpoint can acquire: the joint C-space test.
 
 A subset S of the features is acquirable from one viewpoint with reference-device rotation R
 exactly when the joint C-space of S at R (paper Alg. CV9 with every constraint: every device's
@@ -8,7 +7,8 @@ robot workspace (C8) and occlusion of every device (C6)) holds a position whose 
 reaches. Per feature f and rotation R the space is built once
 (:meth:`FeasibilityOracle.single`): its convex rows from :func:`cspace_gym.integrate.integrate`,
 its workspace regions (:func:`cspace_gym.spaces.workspace.c8_space`) and its occlusion holes
-(:func:`cspace_gym.spaces.occlusion.occlusion_holes`, exact shadow volumes). The joint space of
+(exact shadow volumes shared by every orientation, :mod:`.shadows`; pieces below the
+feature's tangent plane skipped, :meth:`FeasibilityOracle._facing_bodies`). The joint space of
 S stacks the rows and unites the holes; a hole computed for f alone stays valid for S, because
 the joint convex part lies inside f's own (the shadows skipped or truncated for f's bounding
 ball are skipped or truncated only outside it).
@@ -16,6 +16,8 @@ ball are skipped or truncated only outside it).
 Non-emptiness (:meth:`FeasibilityOracle.test`):
 
 * the convex part is empty (Chebyshev LP, radius <= 1e-7 mm) -> infeasible, certified;
+* the witnesses of its subsets (hints) are tried first: one in the joint space and reachable
+  is a witness without the LP;
 * otherwise a *witness* is searched: the Chebyshev centre of the convex part, then
   ``n_witness`` seeded uniform samples of it; a witness lies in the joint space (outside every
   hole, inside every region) and, when an ``ik`` callable is given, the robot reaches its pose.
@@ -23,11 +25,7 @@ Non-emptiness (:meth:`FeasibilityOracle.test`):
   free region thinner than the samples can resolve is missed. Feasible sets are always
   certified by their witness.
 
-Feasibility is monotone (a subset of a feasible set is feasible: its joint space is a
-superset), so the enumeration is the apriori algorithm (Agrawal & Srikant 1994): level k + 1
-candidates are unions of two level-k feasible sets sharing their first k - 1 features whose
-every k-subset is feasible; supersets of infeasible sets are never tested. A set with no
-feasible superset at the next level is maximal.
+The enumeration over subsets is :mod:`.enumerate`.
 """
 from __future__ import annotations
 
@@ -314,119 +312,3 @@ def _incidence(f: Feature, R: FloatArray) -> float:
     """Incidence angle (deg) of the reference device's optical axis on feature ``f``."""
     c = float(np.clip(-(R[:, 2] @ f.normal), -1.0, 1.0))
     return float(np.degrees(np.arccos(c)))
-
-
-def maximal_feasible_sets(oracle: FeasibilityOracle, *, max_tests: int = MAX_TESTS,
-                          progress: Callable[[int, int, int], None] | None = None) -> tuple[list[FeasibleSet], dict]:
-    """Level-wise enumeration per rotation of O; the maximal feasible sets over all of O with
-    duplicates and sets contained in another rotation's set removed (first rotation kept).
-
-    Per rotation it is Max-Miner (Bayardo 1998), the apriori level-wise search with lookahead:
-    a node of level k is a feasible *head* of k features and its *tail* (features after the
-    head's last one, each feasible together with the head). First the lookahead
-    ``head + tail`` is tested: when feasible, every set of the subtree is feasible and it is
-    recorded as a maximal candidate without enumerating the subtree. Otherwise each child
-    ``head + (f,)`` is tested unless it contains a set known to be infeasible (apriori pruning
-    of supersets) or lies inside a candidate already found (then it is feasible untested); a
-    child's tail keeps only the later features whose child was feasible (a feature infeasible
-    with the head is infeasible with every superset of it). A head with no feasible child is a
-    maximal candidate. Candidates contained in another are dropped.
-
-    Returns the sets and per-level counts ``{"levels": [[tested, feasible], ...]}`` (level k =
-    sets of k + 1 features; a lookahead counts at the level of its size).
-    ``progress(rotation_done, rotations_total, tests_so_far)`` is called after each rotation.
-    Raises :class:`PlanningBudgetError` before the ``max_tests``-th + 1 test."""
-    K, m = len(oracle.features), len(oracle.rotations)
-    levels: list[list[int]] = []
-    found: list[FeasibleSet] = []
-
-    def run(r, subset, hints=()):
-        if oracle.stats["tests"] >= max_tests:
-            raise PlanningBudgetError(
-                f"planning: the enumeration needs more than max_tests={max_tests} joint-space tests "
-                f"(at orientation {r + 1} of {m}, subsets of size {len(subset)}); plan fewer features "
-                "or a smaller orientation set, or raise the budget")
-        w = oracle.test(r, subset, hints)
-        _count(levels, len(subset) - 1, 1, w is not None)
-        return w
-
-    for r in range(m):
-        singles = {}
-        for i in range(K):
-            w = run(r, (i,))
-            if w is not None:
-                singles[i] = w
-        infeasible: list[frozenset] = []
-        candidates: list[tuple[tuple[int, ...], Witness]] = []
-        groups = [((), tuple(sorted(singles)), None)] if singles else []
-        while groups:
-            nxt = []
-            for head, tail, w in groups:
-                if not tail:
-                    candidates.append((head, w))
-                    continue
-                full = head + tail
-                if _covering(candidates, full) is not None:
-                    continue                                   # subtree covered by a found set
-                if len(tail) > 1:                              # lookahead: the whole subtree at once
-                    hints = ([w.position] if w is not None else []) + [singles[f].position for f in tail]
-                    wf = run(r, full, hints)
-                    if wf is not None:
-                        candidates.append((full, wf))
-                        continue
-                    infeasible.append(frozenset(full))
-                elif not head:
-                    candidates.append(((tail[0],), singles[tail[0]]))
-                    continue
-                ok = []
-                for f in tail:
-                    child = head + (f,)
-                    if not head:
-                        ok.append((f, singles[f]))
-                        continue
-                    cs = frozenset(child)
-                    if any(bad <= cs for bad in infeasible):
-                        continue                               # apriori: a subset is infeasible
-                    wc = _covering(candidates, child)
-                    if wc is None:
-                        wc = run(r, child, [w.position, singles[f].position])
-                    if wc is None:
-                        infeasible.append(cs)
-                    else:
-                        ok.append((f, wc))
-                if not ok:
-                    candidates.append((head, w))
-                # Max-Miner tail pruning: a child's tail keeps only the features feasible with the head
-                nxt += [(head + (f,), tuple(g for g, _ in ok[a + 1:]), wc) for a, (f, wc) in enumerate(ok)]
-            groups = nxt
-        found += [FeasibleSet(r, s, w) for s, w in candidates]
-        if progress is not None:
-            progress(r + 1, m, oracle.stats["tests"])
-    return _drop_dominated(found), {"levels": levels}
-
-
-def _covering(candidates, subset) -> Witness | None:
-    """The witness of a found set containing ``subset`` (it is a witness for the subset too)."""
-    ss = set(subset)
-    for c, w in candidates:
-        if ss <= set(c):
-            return w
-    return None
-
-
-def _count(levels, k, n_tested, n_feasible):
-    while len(levels) <= k:
-        levels.append([0, 0])
-    levels[k][0] += int(n_tested)
-    levels[k][1] += int(n_feasible)
-
-
-def _drop_dominated(sets: list[FeasibleSet]) -> list[FeasibleSet]:
-    """Sets not contained in another set (an equal set: the first one is kept)."""
-    keep = []
-    fs = [frozenset(s.features) for s in sets]
-    for i, s in enumerate(fs):
-        if any((s < t) or (s == t and j < i) for j, t in enumerate(fs) if j != i):
-            continue
-        keep.append(sets[i])
-    return keep

@@ -29,7 +29,8 @@ from ..sensor import Sensor
 from ..transforms import make_transform
 from ..types import FloatArray
 from .cover import greedy_cover, min_cover
-from .feasible import IK, MAX_TESTS, N_WITNESS, FeasibilityOracle, maximal_feasible_sets
+from .enumerate import maximal_feasible_sets
+from .feasible import IK, MAX_TESTS, N_WITNESS, FeasibilityOracle
 from .tour import Tour, plan_tour
 
 #: Seeded candidates per chosen set when its viewpoint is placed.
