@@ -84,14 +84,6 @@ def _groups_violated(info: dict) -> set[str]:
     return {g for g, v in (info.get("groups") or {}).items() if v is False}
 
 
-def _reached_pose(obs: dict) -> np.ndarray:
-    v = np.asarray(obs["sensor_pose"], float)
-    T = np.eye(4)
-    T[:3, 3] = v[:3] * 1000.0
-    T[:3, :3] = v[3:12].reshape(3, 3)
-    return T
-
-
 # ---------------------------------------------------------------------------- one episode
 def run_episode(env, agent, seed: int, budget: int, margins: bool = True) -> dict:
     """One episode of ``agent`` on the task of ``seed``; the record the figures are built from."""
@@ -123,7 +115,7 @@ def run_episode(env, agent, seed: int, budget: int, margins: bool = True) -> dic
         if info.get("success"):
             rec["success"], rec["evaluations"] = True, k
             if margins:
-                rec["margin_mm"] = positional_margin(env_task(env), _reached_pose(obs))
+                rec["margin_mm"] = positional_margin(env_task(env), info["reached_pose"])   # float64, from the env
             break
         if terminated or truncated:
             break

@@ -173,4 +173,4 @@ def outcome_info(outcome: Outcome) -> dict:
     return {"in_cspace": outcome.in_cspace, "render_ok": outcome.render_ok, "ik_ok": outcome.ik_ok,
             "collision_free": outcome.collision_free, "success": outcome.success, "confirm": outcome.confirm,
             "constraints": sat, "margins": dict(outcome.margins), "groups": outcome.groups,
-            "violated": ",".join(k for k, v in sat.items() if not v)}
+            "violated": ",".join(k for k, v in sat.items() if not v), "reached_pose": outcome.reached.copy()}

@@ -62,7 +62,9 @@ class ViewpointSearchEnv(gym.Env):
     ``in_cspace``, ``ik_ok``, ``collision_free`` (None: placement not run), ``render_ok`` (None:
     not rendered), ``success``, ``confirm``; ``constraints`` / ``margins`` per constraint key
     (:class:`envs.analytic.Constraint`, displayed ``"group[device]"``), ``groups`` (outcome per
-    group of :data:`envs.analytic.GROUPS`, None: not evaluated), ``violated``; and the task's
+    group of :data:`envs.analytic.GROUPS`, None: not evaluated), ``violated``, ``reached_pose``
+    ((4, 4) float64 world pose of the reference device the robot reached, mm: the observation's
+    ``sensor_pose`` is its float32, metre-scaled copy); and the task's
     Monte-Carlo figures (``random_success_probability``, ``cspace_volume_mm3``, ...).
 
     ## Starting State
