@@ -61,7 +61,7 @@ PAD_PX = 1
 MAX_PX = 256  # largest ROI side; beyond it the resolution degrades (reported in mm_per_px)
 MAX_SLOPE_RAD = math.radians(80.0)  # incidence cap of the slope term of the tolerance
 BACK_FACING = "back-facing"
-CAMERA_NUDGE_MM = 0.5  # see RenderCheck._camera_pose
+CAMERA_NUDGE_MM = 0.5  # see RenderCheck.camera_pose
 
 
 @dataclass
@@ -178,9 +178,10 @@ class RenderCheck:
             out.devices[dev] = self._check_device(dev, poses[dev], feats, return_images)
         return out
 
-    def _camera_pose(self, T_dev):
-        """The device pose, moved CAMERA_NUDGE_MM back along its axis if its origin is that
-        close to a robot link frame (TinyRenderer can hang there, bullet3 #2297)."""
+    def camera_pose(self, T_dev):
+        """The pose (4x4, mm) device pose ``T_dev`` is rendered from: ``T_dev`` itself, or moved
+        CAMERA_NUDGE_MM back along its axis if its origin is that close to a robot link frame
+        (TinyRenderer can hang there, bullet3 #2297, ``docs/pybullet_notes.md``)."""
         frames = self.cell.base @ fanuc.link_frames(self.cell.q)
         tool0 = self.cell.base @ fanuc.forward_kinematics(self.cell.q)
         origins = np.vstack([frames[:, :3, 3], tool0[:3, 3], self.cell.base[:3, 3]])
@@ -193,7 +194,7 @@ class RenderCheck:
     def _check_device(self, dev, T_dev, feats, return_images):
         t0 = time.perf_counter()
         sim = self.cell.sim
-        T_true, T_dev = T_dev, self._camera_pose(T_dev)
+        T_true, T_dev = T_dev, self.camera_pose(T_dev)
         R, o = T_dev[:3, :3], T_dev[:3, 3]
         A, b = self._lateral[dev]
         pts, idx, vis, rdep, tol, hid, imgs = [], [], [], [], [], [], []

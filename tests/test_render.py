@@ -179,6 +179,6 @@ def test_lens_on_the_flange_is_rendered_from_a_nudged_camera():
         cell.place(fanuc.inverse_kinematics(cell.tool0_target(textbook(f)))[0])
         res = rc.check([f], devices=["s1"])
         np.testing.assert_allclose(res.reached_pose, textbook(f), atol=1e-3)
-        T_cam = rc._camera_pose(res.devices["s1"].pose)
+        T_cam = rc.camera_pose(res.devices["s1"].pose)
         assert np.linalg.norm(T_cam[:3, 3] - res.devices["s1"].pose[:3, 3]) == pytest.approx(0.5)
         assert res.ok

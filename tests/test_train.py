@@ -17,12 +17,12 @@ FIXED = "CSpaceGym/ViewpointSearch-v0"
 
 def _parser():
     ap = argparse.ArgumentParser()
-    T.add_train(ap.add_subparsers(dest="command"))
-    return ap
+    sub = T.add_train(ap.add_subparsers(dest="command"))
+    return ap, sub
 
 
 def test_every_field_is_an_option_with_the_dataclass_default_and_help():
-    ap = _parser()
+    ap, sub = _parser()
     args = ap.parse_args(["train", "--algo", "sac", "--env", FIXED, "--steps", "5", "--out", "o"])
     cfg = T.TrainConfig.from_args(args)
     for f in fields(T.TrainConfig):
@@ -35,7 +35,6 @@ def test_every_field_is_an_option_with_the_dataclass_default_and_help():
     cfg = T.TrainConfig.from_args(args)
     assert (cfg.net_arch, cfg.gamma, cfg.n_envs, cfg.learning_starts, cfg.horizon) == ((32, 16), 0.0, 3, 7, 1)
     assert isinstance(cfg.gamma, float) and isinstance(cfg.n_envs, int)
-    sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction)).choices["train"]
     text = " ".join(sub.format_help().split())
     for f in fields(T.TrainConfig):
         assert "--" + f.name.replace("_", "-") in text
