@@ -96,6 +96,10 @@ SELF_COLLISION_EXCLUDE_MOVEIT = (
 SELF_COLLISION_EXCLUDE = SELF_COLLISION_EXCLUDE_MOVEIT + (("link_4", "link_6"),)
 
 _LIMIT_TOL_DEG = 1e-9
+# Wrist singularity: below this theta5 (rad) q4 and q6 are not separately determined. Treating
+# theta5 as 0 costs a tool-axis tilt of theta5; the atan2 of q4/q6 costs about 1e-16 / theta5:
+# both are ~1e-8 rad (1e-6 mm at tool0) at the crossover.
+WRIST_SINGULAR_RAD = 1e-8
 _OFFS_SIGNS = (OPW_OFFSETS.tolist(), OPW_SIGNS.tolist())
 _LO = (JOINT_LIMITS_DEG[:, 0] - _LIMIT_TOL_DEG).tolist()
 _HI = (JOINT_LIMITS_DEG[:, 1] + _LIMIT_TOL_DEG).tolist()
@@ -162,7 +166,9 @@ def _opw_solutions(T: np.ndarray):
     """The 8 OPW solutions (Brandstoetter et al. 2014, eqs. for theta1..theta6).
 
     T: (n, 4, 4) tool0 poses in mm. Returns (q_rad (n, 8, 6) in URDF convention wrapped to
-    [-pi, pi), reachable (n, 8) bool). Unreachable arm configurations are NaN.
+    [-pi, pi), reachable (n, 8) bool, wrist-singular (n, 8) bool). Unreachable arm
+    configurations are NaN. At a wrist-singular slot q4 and q6 are meaningless: only their
+    sum is determined (:func:`_singular_split`).
     """
     R = T[:, :3, :3]
     p = T[:, :3, 3]
@@ -213,8 +219,12 @@ def _opw_solutions(T: np.ndarray):
     r = R[:, None, :, :]  # (n, 1, 3, 3)
     e13, e23, e33 = r[..., 0, 2], r[..., 1, 2], r[..., 2, 2]
     m = e13 * s23 * c1_ + e23 * s23 * s1_ + e33 * c23
-    th4 = np.arctan2(e23 * c1_ - e13 * s1_, e13 * c23 * c1_ + e23 * c23 * s1_ - e33 * s23)
-    th5 = np.arctan2(np.sqrt(np.maximum(1.0 - m * m, 0.0)), m)
+    y4 = e23 * c1_ - e13 * s1_
+    x4 = e13 * c23 * c1_ + e23 * c23 * s1_ - e33 * s23
+    th4 = np.arctan2(y4, x4)
+    # (x4, y4, m) is the tool z axis in the forearm frame: sin(theta5) = hypot(x4, y4) keeps
+    # full relative precision near theta5 = 0, where sqrt(1 - m^2) loses half the digits
+    th5 = np.arctan2(np.hypot(x4, y4), m)
     th6 = np.arctan2(r[..., 0, 1] * s23 * c1_ + r[..., 1, 1] * s23 * s1_ + r[..., 2, 1] * c23,
                      -r[..., 0, 0] * s23 * c1_ - r[..., 1, 0] * s23 * s1_ - r[..., 2, 0] * c23)
 
@@ -227,7 +237,43 @@ def _opw_solutions(T: np.ndarray):
     q = (theta + OPW_OFFSETS) * OPW_SIGNS
     q = q - 2.0 * np.pi * np.floor((q + np.pi) / (2.0 * np.pi))
     q[~ok] = np.nan
-    return q, ok
+    singular = np.concatenate([th5, th5], axis=1) < WRIST_SINGULAR_RAD
+    return q, ok, singular & ok
+
+
+def _singular_sum_deg(arm_deg: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """q4 + q6 (deg, (k,)) that gives tool0 rotations R (k, 3, 3) with q5 = 0 and the arm
+    joints arm_deg (k, 3).
+
+    With q5 = 0 the J4 and J6 axes coincide (both -x of link_3), so
+    ``R = R0 @ Rz(-(q4 + q6))`` with ``R0`` the tool0 rotation at q4 = q5 = q6 = 0 (the
+    flange x axis is tool0 z): the sum is read off ``R0^T R``.
+    """
+    q = np.zeros((len(arm_deg), 6))
+    q[:, :3] = arm_deg
+    M = np.swapaxes(forward_kinematics(q)[:, :3, :3], -1, -2) @ R
+    return np.degrees(np.arctan2(-M[:, 1, 0], M[:, 0, 0]))
+
+
+def _singular_split(sum_deg: np.ndarray, c4: np.ndarray, c6: np.ndarray):
+    """The (q4, q6) split of a wrist-singular solution nearest (c4, c6) inside the limits.
+
+    Minimises (q4 - c4)^2 + (q6 - c6)^2 subject to q4 + q6 = sum (mod 360) and the J4/J6
+    limits: for each 360-deg representative of the sum the optimum is the point of the line
+    nearest (c4, c6) clipped to the limits' segment; the representative with the least cost
+    wins. The J4 + J6 range (+-470 deg) is wider than 360, so a split always exists.
+    All arguments (k,) degrees; returns (q4, q6), each (k,).
+    """
+    lo4, hi4 = JOINT_LIMITS_DEG[3]
+    lo6, hi6 = JOINT_LIMITS_DEG[5]
+    base = sum_deg - 360.0 * np.round((sum_deg - c4 - c6) / 360.0)
+    Sk = base[:, None] + np.array([-360.0, 0.0, 360.0])           # (k, 3)
+    lo, hi = np.maximum(lo4, Sk - hi6), np.minimum(hi4, Sk - lo6)
+    q4 = np.clip(c4[:, None] + 0.5 * (Sk - c4[:, None] - c6[:, None]), lo, hi)
+    q6 = Sk - q4
+    cost = np.where(lo <= hi, (q4 - c4[:, None]) ** 2 + (q6 - c6[:, None]) ** 2, np.inf)
+    k = np.argmin(cost, axis=1)[:, None]
+    return (np.take_along_axis(q4, k, 1)[:, 0], np.take_along_axis(q6, k, 1)[:, 0])
 
 
 def _as_poses(T_mm) -> np.ndarray:
@@ -250,10 +296,18 @@ def inverse_kinematics_batch(T_tool0_mm, q_current_deg=None):
         (q_deg, valid): q_deg (n, 8, 6) with NaN rows for unreachable / out-of-limit solutions,
         valid (n, 8) bool. Slot order: (shoulder i/ii) x (elbow) x (wrist flip), as in the paper.
         Only one 360-deg equivalent per slot; use :func:`inverse_kinematics` for all of them.
+        At the wrist singularity both wrist-flip slots hold q5 = 0 and the q4/q6 split nearest
+        ``q_current_deg`` (:func:`_singular_split`; (0, 0) without it).
     """
     T = _as_poses(T_tool0_mm)
-    q, ok = _opw_solutions(T)
+    q, ok, singular = _opw_solutions(T)
     q = np.degrees(q)
+    if singular.any():  # J5 = 0: q4 + q6 is all that is determined; split it nearest q_current
+        i, j = np.nonzero(singular)
+        c = np.zeros((len(i), 6)) if q_current_deg is None else \
+            np.broadcast_to(np.asarray(q_current_deg, float).reshape(-1, 6), (len(T), 6))[i]
+        q4, q6 = _singular_split(_singular_sum_deg(q[i, j, :3], T[i, :3, :3]), c[:, 3], c[:, 5])
+        q[i, j, 3], q[i, j, 4], q[i, j, 5] = q4, 0.0, q6
     cand = q[..., None] + np.array([-360.0, 0.0, 360.0])  # (n, 8, 6, 3)
     lo = JOINT_LIMITS_DEG[:, 0][:, None] - _LIMIT_TOL_DEG
     hi = JOINT_LIMITS_DEG[:, 1][:, None] + _LIMIT_TOL_DEG
@@ -270,8 +324,9 @@ def inverse_kinematics_batch(T_tool0_mm, q_current_deg=None):
 
 def _opw_solutions_scalar(T: np.ndarray):
     """Scalar (math-module) twin of :func:`_opw_solutions` for one pose: it is ~10x faster
-    than numpy on a single pose. Returns a list of reachable solutions, URDF convention, deg,
-    wrapped to [-180, 180)."""
+    than numpy on a single pose. Returns a list of (solution, wrist_singular) for the reachable
+    branches, URDF convention, deg, wrapped to [-180, 180); a wrist-singular branch appears
+    once (no wrist flip) and its q4/q6 are to be replaced by :func:`_singular_split`."""
     (r11, r12, r13, px), (r21, r22, r23, py), (r31, r32, r33, pz) = T[:3].tolist()
     a1, a2, b, c1, c2, c3, c4 = OPW_A1, OPW_A2, OPW_B, OPW_C1, OPW_C2, OPW_C3, OPW_C4
     cx, cy, cz = px - c4 * r13, py - c4 * r23, pz - c4 * r33
@@ -307,18 +362,24 @@ def _opw_solutions_scalar(T: np.ndarray):
         s1, co1 = math.sin(th1), math.cos(th1)
         s23, c23 = math.sin(th2 + th3), math.cos(th2 + th3)
         m = r13 * s23 * co1 + r23 * s23 * s1 + r33 * c23
-        th4 = math.atan2(r23 * co1 - r13 * s1, r13 * c23 * co1 + r23 * c23 * s1 - r33 * s23)
-        th5 = math.atan2(math.sqrt(max(1.0 - m * m, 0.0)), m)
+        y4 = r23 * co1 - r13 * s1
+        x4 = r13 * c23 * co1 + r23 * c23 * s1 - r33 * s23
+        th4 = math.atan2(y4, x4)
+        th5 = math.atan2(math.hypot(x4, y4), m)   # full precision near theta5 = 0
         th6 = math.atan2(r12 * s23 * co1 + r22 * s23 * s1 + r32 * c23,
                          -r11 * s23 * co1 - r21 * s23 * s1 - r31 * c23)
         wrists.append((th1, th2, th3, th4, th5, th6))
-    wrists += [(a, b_, c, d + math.pi, -e, f - math.pi) for a, b_, c, d, e, f in wrists]
+    singular = [w[4] < WRIST_SINGULAR_RAD for w in wrists]
+    # the wrist flip of a singular branch is the same continuum of q4/q6 splits: once
+    wrists += [(a, b_, c, d + math.pi, -e, f - math.pi)
+               for (a, b_, c, d, e, f), sing in zip(wrists, singular) if not sing]
+    singular += [False] * (len(wrists) - len(singular))
     offs, signs = _OFFS_SIGNS
     two_pi, pi, deg = 2.0 * math.pi, math.pi, 180.0 / math.pi
     out = []
-    for sol in wrists:
+    for sol, sing in zip(wrists, singular):
         row = [(v + o) * s for v, o, s in zip(sol, offs, signs)]
-        out.append([deg * (v - two_pi * math.floor((v + pi) / two_pi)) for v in row])
+        out.append(([deg * (v - two_pi * math.floor((v + pi) / two_pi)) for v in row], sing))
     return out
 
 
@@ -328,8 +389,11 @@ def inverse_kinematics(T_tool0_mm, q_current_deg=None) -> np.ndarray:
 
     Includes the up-to-8 OPW branches and, for each, every combination of +-360 deg equivalents
     (joints 3, 4, 6 can have two) that lies inside the joint limits. Coinciding elbow branches
-    (arm exactly stretched or folded) are reported once; at the wrist singularity (q5 = 0) only
-    one q4/q6 split per branch is returned, not the continuum. If ``q_current_deg`` is given
+    (arm exactly stretched or folded) are reported once. At the wrist singularity (theta5
+    below ``WRIST_SINGULAR_RAD``) only q4 + q6 is determined: each arm branch gives q5 = 0 and
+    the split of that sum nearest the current joints' (q4, q6) inside the limits
+    (:func:`_singular_split`; (0, 0) without ``q_current_deg``), with its 360-deg equivalents,
+    so the nearest solution never makes the wrist jump. If ``q_current_deg`` is given
     the rows are sorted by Euclidean distance (in degrees) to it, nearest first; otherwise they
     stay in OPW branch order (shoulder, elbow, wrist flip), equivalents in increasing order.
     Returns an empty (0, 6) array if the pose is unreachable within the limits.
@@ -338,7 +402,12 @@ def inverse_kinematics(T_tool0_mm, q_current_deg=None) -> np.ndarray:
     if T.shape != (4, 4):
         raise ValueError("inverse_kinematics takes one (4, 4) pose; use inverse_kinematics_batch")
     rows = []
-    for sol in _opw_solutions_scalar(T):
+    for sol, singular in _opw_solutions_scalar(T):
+        if singular:  # J5 = 0: one solution, the q4/q6 split nearest the current joints
+            c = np.zeros(6) if q_current_deg is None else np.asarray(q_current_deg, float)
+            q4, q6 = _singular_split(_singular_sum_deg(np.array([sol[:3]]), T[None, :3, :3]),
+                                     c[3:4], c[5:6])
+            sol = sol[:3] + [float(q4[0]), 0.0, float(q6[0])]
         per_joint = []
         for j, v in enumerate(sol):
             c = [v + s for s in (-360.0, 0.0, 360.0) if _LO[j] <= v + s <= _HI[j]]

@@ -199,3 +199,137 @@ def test_ik_single_equivalents_and_unreachable():
     assert fanuc.inverse_kinematics(far).shape == (0, 6)
     sols_b, valid_b = fanuc.inverse_kinematics_batch(far)
     assert not valid_b.any() and np.all(np.isnan(sols_b))
+
+
+# ---------------------------------------------------------------- ROS-Industrial pin
+# Joint data as published in ROS-Industrial's ``fanuc_m20ia_support`` package (repository
+# ros-industrial/fanuc, ``fanuc_m20ia_support/urdf/m20ia_macro.xacro``: origin xyz in m, axis,
+# limits in rad, velocity in rad/s; ``joint_6-tool0`` rpy = (pi, -pi/2, 0)), and its OPW
+# configuration ``fanuc_m20ia_support/config/opw_parameters_m20ia.yaml`` (m, rad).
+ROSI_JOINTS = {  # name: (origin xyz, axis, lower, upper, velocity)
+    "joint_1": ((0, 0, 0.525), (0, 0, 1), -2.967060, 2.967060, 3.403392),
+    "joint_2": ((0.150, 0, 0), (0, 1, 0), -1.745329, 2.792527, 3.054326),
+    "joint_3": ((0, 0, 0.790), (0, -1, 0), -3.228859, 4.766843, 3.141593),
+    "joint_4": ((0, 0, 0.250), (-1, 0, 0), -3.490658, 3.490658, 6.283185),
+    "joint_5": ((0.835, 0, 0), (0, -1, 0), -2.443461, 2.443461, 6.283185),
+    "joint_6": ((0.100, 0, 0), (-1, 0, 0), -4.712389, 4.712389, 9.599311),
+}
+ROSI_OPW = {"a1": 0.15, "a2": -0.25, "b": 0.0, "c1": 0.525, "c2": 0.79, "c3": 0.835, "c4": 0.10}
+ROSI_OPW_OFFSETS = (0.0, 0.0, -1.57079632679, 0.0, 0.0, 3.14159265359)
+ROSI_OPW_SIGNS = (1, 1, -1, -1, -1, -1)
+
+
+def test_model_pinned_to_ros_industrial_fanuc_m20ia_support():
+    for i, name in enumerate(fanuc.JOINT_NAMES):
+        xyz, axis, lo, hi, vel = ROSI_JOINTS[name]
+        np.testing.assert_allclose(fanuc.JOINT_ORIGINS_MM[i], np.array(xyz) * 1e3, atol=1e-12)
+        np.testing.assert_array_equal(fanuc.JOINT_AXES[i], axis)
+        np.testing.assert_array_equal(fanuc.JOINT_LIMITS_RAD[i], [lo, hi])
+        assert abs(fanuc.JOINT_VELOCITY_DEG_S[i] - np.degrees(vel)) < 1e-3, name
+    # tool0 = Rz(0) Ry(-pi/2) Rx(pi) in the flange, no offset
+    cy, sy = np.cos(-np.pi / 2), np.sin(-np.pi / 2)
+    R = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]]) @ np.diag([1.0, -1.0, -1.0])
+    np.testing.assert_allclose(fanuc.T_FLANGE_TOOL0[:3, :3], R, atol=1e-15)
+    got = {"a1": fanuc.OPW_A1, "a2": fanuc.OPW_A2, "b": fanuc.OPW_B, "c1": fanuc.OPW_C1,
+           "c2": fanuc.OPW_C2, "c3": fanuc.OPW_C3, "c4": fanuc.OPW_C4}
+    for k, v in ROSI_OPW.items():
+        assert abs(got[k] - v * 1e3) < 1e-9, k
+    np.testing.assert_allclose(fanuc.OPW_OFFSETS, ROSI_OPW_OFFSETS, atol=1e-10)
+    np.testing.assert_array_equal(fanuc.OPW_SIGNS, ROSI_OPW_SIGNS)
+    # the zero pose of that chain: tool0 at (1.085, 0, 1.565) m, z along base x
+    T0 = fanuc.forward_kinematics(np.zeros(6))
+    np.testing.assert_allclose(T0[:3, 3], [1085.0, 0.0, 1565.0], atol=1e-9)
+    np.testing.assert_allclose(T0[:3, 2], [1.0, 0.0, 0.0], atol=1e-12)
+
+
+# ---------------------------------------------------------------- wrist singularity (J5 = 0)
+N_SING = 300
+LIM = fanuc.JOINT_LIMITS_DEG   # J4 +-199.99997, J6 +-269.99999 (the package's radians)
+
+
+def _singular_cases(q5_deg: float):
+    rng = np.random.default_rng(2024)
+    q = fanuc.random_joint_vectors(N_SING, rng)
+    q[:, 4] = q5_deg * np.where(rng.random(N_SING) < 0.5, 1.0, -1.0)
+    return q, fanuc.forward_kinematics(q)
+
+
+@pytest.mark.parametrize("q5_deg, pos_tol, rot_tol_deg, jump_tol_deg", [
+    (0.0, 1e-9, 1e-9, 1e-6),      # exactly singular
+    (1e-9, 1e-8, 1e-8, 1e-6),     # treated as singular: dropping J5 costs 1e-9 deg of tilt
+    # regular branch: atan2 of q4/q6 costs ~1e-16 / theta5 (measured 1.1e-6 deg; q4 and q6
+    # individually move 7e-4 deg in opposite directions, keeping their sum)
+    (1e-6, 1e-8, 1e-5, 1e-2),
+])
+def test_ik_at_wrist_singularity_single(q5_deg, pos_tol, rot_tol_deg, jump_tol_deg):
+    """FK(IK(T)) = T, every solution inside the limits, and the first solution (q_current = q)
+    is q itself up to the q4/q6 split (no wrist jump)."""
+    q, T = _singular_cases(q5_deg)
+    n_sols = 0
+    for qi, Ti in zip(q, T):
+        sols = fanuc.inverse_kinematics(Ti, qi)
+        assert len(sols) > 0
+        n_sols += len(sols)
+        assert np.all(fanuc.within_limits(sols))
+        back = fanuc.forward_kinematics(sols)
+        assert np.abs(back[:, :3, 3] - Ti[:3, 3]).max() <= pos_tol
+        assert _rot_err_deg(back[:, :3, :3], Ti[None, :3, :3]).max() <= rot_tol_deg
+        assert np.abs(sols[0] - qi).max() <= jump_tol_deg, (qi, sols[0])
+    assert n_sols > 2 * N_SING
+
+
+def test_ik_at_wrist_singularity_split_nearest_current():
+    """With a current wrist elsewhere, the first solution keeps the current arm and splits
+    q4 + q6 nearest (q4, q6) of the current joints: the same sum, the least joint motion."""
+    q, T = _singular_cases(0.0)
+    rng = np.random.default_rng(7)
+    for qi, Ti in zip(q[:100], T[:100]):
+        cur = qi.copy()
+        cur[3] += rng.uniform(-60, 60)
+        cur[5] -= rng.uniform(-60, 60)
+        cur[[3, 5]] = np.clip(cur[[3, 5]], LIM[[3, 5], 0], LIM[[3, 5], 1])
+        first = fanuc.inverse_kinematics(Ti, cur)[0]
+        np.testing.assert_allclose(first[:3], qi[:3], atol=1e-6)
+        assert first[4] == 0.0
+        # brute force over the continuum of splits inside the limits, 0.01 deg grid
+        s = qi[3] + qi[5]
+        q4 = np.append(np.arange(LIM[3, 0], LIM[3, 1], 0.01), LIM[3, 1])
+        best = np.inf
+        for k in (-360.0, 0.0, 360.0):
+            q6 = s + k - q4
+            ok = (q6 >= LIM[5, 0]) & (q6 <= LIM[5, 1])
+            best = min(best, np.min(np.hypot(q4[ok] - cur[3], q6[ok] - cur[5]), initial=np.inf))
+        got = np.hypot(first[3] - cur[3], first[5] - cur[5])
+        assert got <= best + 1e-9 and got >= best - 0.01
+
+
+def test_ik_at_wrist_singularity_split_wraps_into_limits():
+    """A sum whose nearest split would put J4 past its +-200 deg limit is split inside."""
+    q = np.array([0.0, 10.0, 0.0, 190.0, 0.0, 250.0])     # q4 + q6 = 440
+    T = fanuc.forward_kinematics(q)
+    cur = np.array([0.0, 10.0, 0.0, 199.0, 0.0, 268.0])    # unconstrained split: (189.5, 250.5) ok
+    first = fanuc.inverse_kinematics(T, cur)[0]
+    assert abs(first[3] + first[5] - 440.0) < 1e-9 and np.all(fanuc.within_limits(first))
+    cur = np.array([0.0, 10.0, 0.0, 260.0, 0.0, 260.0])    # outside: nearest split clipped at J4's limit
+    first = fanuc.inverse_kinematics(T, cur)[0]
+    np.testing.assert_allclose(first[[3, 5]], [LIM[3, 1], 440.0 - LIM[3, 1]], atol=1e-9)
+
+
+@pytest.mark.parametrize("q5_deg", [0.0, 1e-9])
+def test_ik_batch_at_wrist_singularity(q5_deg):
+    q, T = _singular_cases(q5_deg)
+    sols, valid = fanuc.inverse_kinematics_batch(T, q)
+    assert np.all(valid.any(axis=1))
+    s = sols[valid]
+    assert np.all(fanuc.within_limits(s))
+    T_rep = np.broadcast_to(T[:, None], (len(q), 8, 4, 4))[valid]
+    back = fanuc.forward_kinematics(s)
+    assert np.abs(back[:, :3, 3] - T_rep[:, :3, 3]).max() <= 1e-8
+    assert _rot_err_deg(back[:, :3, :3], T_rep[:, :3, :3]).max() <= 1e-8
+    d = np.abs(np.where(valid[..., None], sols, np.inf) - q[:, None]).max(axis=2)
+    assert np.all(d.min(axis=1) <= 1e-6)   # the slot of q's own arm branch is q itself
+    # without q_current every singular slot still reaches T
+    sols0, valid0 = fanuc.inverse_kinematics_batch(T)
+    back0 = fanuc.forward_kinematics(sols0[valid0])
+    T_rep0 = np.broadcast_to(T[:, None], (len(q), 8, 4, 4))[valid0]
+    assert _rot_err_deg(back0[:, :3, :3], T_rep0[:, :3, :3]).max() <= 1e-8
