@@ -63,3 +63,80 @@ def test_tcp_and_lens_frames_differ_by_the_rigid_offset(s1, f0):
     shifted = lens.translated(R @ s1.tcp, "tcp")
     _same_vertex_set(np.unique(np.round(shifted.vertices, 6), axis=0), np.unique(np.round(tcp.vertices, 6), axis=0),
                      tol=1e-5)
+
+
+# ---------------------------------------------------------------- orientation-dependent checks
+# An extreme viewpoint puts a frustum vertex on the feature point, so "f0 is in the frustum at
+# every extreme viewpoint" holds for any rotation. These checks pin the rotation itself.
+def _rz(a):
+    c, s = np.cos(np.radians(a)), np.sin(np.radians(a))
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _ry(b):
+    c, s = np.cos(np.radians(b)), np.sin(np.radians(b))
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rx(g):
+    c, s = np.cos(np.radians(g)), np.sin(np.radians(g))
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+#: the paper's 8-vertex s1 frustum, by hand: (+-w/2, +-h/2, d) at 400 and 800 mm
+S1_8_VERTICES = np.array([[sx * w / 2, sy * h / 2, d] for d, w, h in ((400, 396, 266), (800, 780, 520))
+                          for sx in (-1, 1) for sy in (-1, 1)], float)
+#: null orientation (device frame in the feature frame): Rx(180) = diag(1, -1, -1)
+RX180 = np.diag([1.0, -1.0, -1.0])
+
+
+def _hand_extreme_viewpoints(R_device, offset=np.zeros(3)):
+    """Lens (or offset-frame) positions putting each frustum vertex on f0 = origin:
+    t + R v = 0 -> t = -R v; a frame at ``offset`` in the lens frame sits at t + R offset."""
+    return (offset - S1_8_VERTICES) @ R_device.T
+
+
+def test_c1_extreme_viewpoints_hand_computed_170_5_45(s1_8, f0):
+    """Paper C1 case r = (170, 5, 45): the 8 extreme viewpoints, computed by hand from the
+    frustum's numbers and R = Rx(180) Rz(170) Ry(5) Rx(45) (Z-Y-X), in the lens frame."""
+    R = RX180 @ _rz(170) @ _ry(5) @ _rx(45)
+    expected = _hand_extreme_viewpoints(R)
+    # one of them written out (R rounded: rows (-0.98106, -0.18348, 0.062096), (-0.172987,
+    # 0.685663, -0.707066), (0.087156, -0.704416, -0.704416)): the far (+390, +260, 800) corner
+    np.testing.assert_allclose(expected[7], -R @ [390.0, 260.0, 800.0])
+    np.testing.assert_allclose(expected[7], [380.6418, 454.8455, 712.6902], atol=1e-4)
+    poses, space = c1_extreme_viewpoints(s1_8, f0.position, world_rotations(f0.rotation, [[170, 5, 45]])[0])
+    _same_vertex_set(poses[:, :3, 3], expected, tol=1e-9)
+    np.testing.assert_allclose(poses[:, :3, :3], np.broadcast_to(R, (8, 3, 3)), atol=1e-12)
+    _same_vertex_set(space.vertices, expected)
+    _same_vertex_set(c1_space(s1_8, f0.position, R).vertices, expected)
+
+
+def test_c1_extreme_viewpoints_hand_computed_tcp_frame(s1_8, f0):
+    """The same case in the TCP frame: the TCP is (0, 0, 602) in the lens frame, so each TCP
+    extreme viewpoint is R ((0, 0, 602) - v)."""
+    R = RX180 @ _rz(170) @ _ry(5) @ _rx(45)
+    expected = _hand_extreme_viewpoints(R, offset=np.array([0.0, 0.0, 602.0]))
+    np.testing.assert_allclose(expected[7], [418.0233, 29.1919, 288.6318], atol=1e-4)
+    R_lib = world_rotations(f0.rotation, [[170, 5, 45]])[0]
+    poses, space = c1_extreme_viewpoints(s1_8, f0.position, R_lib, frame="tcp")
+    _same_vertex_set(poses[:, :3, 3], expected, tol=1e-9)
+    np.testing.assert_allclose(poses[:, :3, :3], np.broadcast_to(R, (8, 3, 3)), atol=1e-12)
+    _same_vertex_set(c1_space(s1_8, f0.position, R_lib, frame="tcp").vertices, expected)
+
+
+@pytest.mark.parametrize("wrong", ["identity", "x-y-z", "y-x-z", "z-x-y", "transposed", "no null orientation"])
+def test_wrong_rotation_conventions_give_other_viewpoints(s1_8, f0, wrong):
+    """A wrong Euler order (or a dropped rotation) gives other extreme viewpoints: the library's
+    world rotation for (170, 5, 45) is Z-Y-X after the null orientation, and nothing else."""
+    a, b, g = 170, 5, 45
+    R_wrong = {"identity": np.eye(3), "x-y-z": RX180 @ _rx(g) @ _ry(b) @ _rz(a),
+               "y-x-z": RX180 @ _ry(b) @ _rx(g) @ _rz(a), "z-x-y": RX180 @ _rz(a) @ _rx(g) @ _ry(b),
+               "transposed": RX180 @ (_rz(a) @ _ry(b) @ _rx(g)).T,
+               "no null orientation": _rz(a) @ _ry(b) @ _rx(g)}[wrong]
+    R = world_rotations(f0.rotation, [[a, b, g]])[0]
+    poses, _ = c1_extreme_viewpoints(s1_8, f0.position, R)
+    wrong_pts = _hand_extreme_viewpoints(R_wrong)
+    d = np.linalg.norm(poses[:, None, :3, 3] - wrong_pts[None], axis=-1)
+    assert d.min(axis=1).max() > 1.0         # some viewpoint is > 1 mm from every wrong one (tol 1e-9)
+    np.testing.assert_allclose(R, RX180 @ _rz(a) @ _ry(b) @ _rx(g), atol=1e-12)

@@ -33,13 +33,35 @@ def test_engines_agree_on_membership(s1, f1, rng):
     assert np.array_equal(a.contains(pts[far]), b.contains(pts[far]))
 
 
+#: Measured C2 volumes (mm^3) of the paper case (f0, s1 datasheet frustum, lens frame), and the
+#: ratios they give. Wrong grids measured for comparison: alpha_z dropped 47 590 377 /
+#: 47 565 151 / 47 558 097 (ratios 0.999852, 0.999322); alpha and gamma ranges swapped
+#: 25 703 299 / 25 695 130 / 25 692 821 (ratios 0.999910, 0.999592).
+PAPER_C2_VOLUMES = {5: 41_076_558.697, 2.5: 41_062_956.084, 1: 41_059_178.270}
+
+
 def test_paper_discretisation_ratios(s1, f0):
-    """Paper: Vol(1 deg)/Vol(2.5 deg) = 0.9999 and Vol(1 deg)/Vol(5 deg) = 0.9995 (f0, s1, lens)."""
+    """Paper: Vol(1 deg)/Vol(2.5 deg) = 0.9999 and Vol(1 deg)/Vol(5 deg) = 0.9995 (f0, s1, lens).
+    Here 0.999908 and 0.999577. The volumes themselves are asserted (1e-8 relative: an exact
+    qhull volume) and the ratios at 1e-6, so a grid without alpha_z or with the alpha and gamma
+    ranges swapped fails (their values above)."""
     vol = {st: c2_space(s1, f0.position, world_rotations(f0.rotation, paper_grid(st))).volume
            for st in (5, 2.5, 1)}
-    assert vol[1] / vol[2.5] == pytest.approx(0.9999, abs=1e-4)
-    assert vol[1] / vol[5] == pytest.approx(0.9995, abs=2e-4)
+    for st, v in PAPER_C2_VOLUMES.items():
+        assert vol[st] == pytest.approx(v, rel=1e-8), st
+    assert vol[1] / vol[2.5] == pytest.approx(0.999908, abs=1e-6)
+    assert vol[1] / vol[5] == pytest.approx(0.999577, abs=1e-6)
+    assert vol[1] / vol[2.5] == pytest.approx(0.9999, abs=1e-4)   # the paper's figures
+    assert vol[1] / vol[5] == pytest.approx(0.9995, abs=1e-4)
     assert vol[1] < vol[2.5] < vol[5]  # finer sets are more restrictive (Eq. CV2_inequality)
+
+
+def test_paper_c2_grid_is_the_papers(s1, f0):
+    """The grid itself: alpha_z in {-10, 0, 10}, beta_y and gamma_x in [-5, 5] (27 at 5 deg)."""
+    g = paper_grid(5)
+    assert len(g) == 27
+    assert set(np.round(g[:, 0], 9)) == {-10.0, 0.0, 10.0}
+    assert set(np.round(g[:, 1], 9)) == set(np.round(g[:, 2], 9)) == {-5.0, 0.0, 5.0}
 
 
 def test_unknown_engine(s1, f0):
