@@ -10,7 +10,7 @@ import os
 import numpy as np
 import pytest
 
-gym = pytest.importorskip("gymnasium")
+import gymnasium as gym
 
 import envs  # noqa: E402,F401
 from agents.base import AGENTS, Agent, limit_blas_threads, make_agent  # noqa: E402
@@ -213,8 +213,13 @@ def test_evaluate_json_shape_cli_and_determinism(tmp_path, capsys):
         assert len(a["success_curve"]) == 20
         assert a["success_curve"][-1] == pytest.approx(a["success_rate"])
     oc = res["agents"]["oracle-center"]
-    assert oc["success_rate"] == 1.0 and oc["margin_ratio_mean"] == pytest.approx(1.0)
-    assert res["agents"]["oracle"]["margin_mm_mean"] <= oc["margin_mm_mean"] + 1e-6
+    assert oc["success_rate"] == 1.0 and oc["margin_mm_mean"] > 0
+    # the Chebyshev centre is the most error-tolerant pose: no agent's success is farther from
+    # the C-space boundary, and uniform C-space samples are strictly nearer it
+    for name, a in res["agents"].items():
+        if a["margin_mm_mean"] is not None:
+            assert a["margin_mm_mean"] <= a["oracle_center_margin_mm_mean"] + 1e-6, name
+    assert res["agents"]["oracle"]["margin_mm_mean"] < 0.9 * oc["margin_mm_mean"]
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # determinism: same seed, same figures (timings aside)
     out2 = tmp_path / "ev2.json"
@@ -275,10 +280,21 @@ def test_tiny_ppo_trains_saves_resumes_and_evaluates(tmp_path):
     res = evaluate(FIXED, [f"ppo:{out}"], episodes=3, seed=0, budget=5, margins=False, reference=False,
                    progress=False)
     a = res["agents"][f"ppo:{out}"]
-    assert a["episodes"] == 3 and 0 <= a["success_rate"] <= 1
-    # a deterministic policy gives the same first action twice
-    env = gym.make(FIXED)
+    assert a["episodes"] == 3
+    # the same episodes rolled out by hand with the reloaded policy give the same successes
+    env = make_eval_env(FIXED, 5)
     ag = make_agent(f"ppo:{out}", env)
+    wins = 0
+    for s in range(TEST_SEED_BASE, TEST_SEED_BASE + 3):
+        obs, info = env.reset(seed=s)
+        ag.reset(s)
+        for _ in range(5):
+            obs, _, terminated, truncated, info = env.step(ag.act(obs, info))
+            if terminated or truncated:
+                break
+        wins += bool(info["success"])
+    assert a["success_rate"] == pytest.approx(wins / 3)
+    # a deterministic policy gives the same first action twice
     obs, info = env.reset(seed=0)
     assert np.array_equal(ag.act(obs, info), ag.act(obs, info))
     env.close()

@@ -9,6 +9,7 @@ from cspace_gym import Feature
 from cspace_gym.bodies import box_mesh, icosahedron_mesh, make_body, octahedron_mesh
 from cspace_gym.frustum import Frustum
 from cspace_gym.robot import RobotModel
+from cspace_gym.scene import load_scene
 from cspace_gym.sensor import RC_VISARD_PLANES, ImagingDevice, Sensor, comet_pro_ae
 from cspace_gym.transforms import NULL_ORIENTATION, invert, pose
 from envs import fanuc
@@ -65,8 +66,7 @@ def hand_scene():
 def get_scene(name):
     if name == "hand":
         return hand_scene()
-    scene_mod = pytest.importorskip("cspace_gym.scene")
-    return scene_mod.load_scene(name)
+    return load_scene(name)
 
 
 def textbook(feature, distance=600.0):

@@ -226,10 +226,15 @@ def test_dense_reward_dominance():
     e.reset(seed=0)
     e.action_space.seed(0)
     rewards, wins = [], []
+    returns = {True: [], False: []}          # measured episode returns, by success
+    ret = 0.0
     for _ in range(300):
         _, r, te, tr, info = e.step(e.action_space.sample())
         (wins if info["success"] else rewards).append(r)
+        ret += r
         if te or tr:
+            returns[bool(te)].append(ret)
+            ret = 0.0
             e.reset()
     e.reset(seed=1)
     _, r, te, _, info = e.step(e.unwrapped.sample_valid_action())
@@ -237,10 +242,10 @@ def test_dense_reward_dominance():
     assert all(-STEP_COST - SHAPING - 1e-12 <= x <= -STEP_COST for x in rewards)
     assert min(rewards) < -STEP_COST                 # the shaping is active
     assert all(x == 1.0 for x in wins)
-    # a success at the last step after the worst failing steps measured beats an episode of
-    # the best failing steps measured (the documented bound holds for the measured rewards)
-    T = e.unwrapped.horizon
-    assert min(wins) + (T - 1) * min(rewards) > T * max(rewards)
+    # the episodes actually played (horizon 20): every one that ended in a success returned
+    # more than every one that did not, whichever step the success came at
+    assert len(returns[True]) >= 3 and len(returns[False]) >= 1, {k: len(v) for k, v in returns.items()}
+    assert min(returns[True]) > max(returns[False])
     e.close()
 
 

@@ -146,7 +146,9 @@ def test_paper_method_miss_rate(kappa1, f1, R15):
     print(f"paper method 0.5 deg: {info['rays']} rays, {info['hits']} hits; miss rate {miss:.4%} of declared-free, "
           f"over-occlusion {over:.4%} of truly free")
     assert info["rays"] > 0 and info["hits"] > 0 and len(c6.holes) >= 1
-    assert miss < 0.20
+    # measured here: 0.13 % missed, 1.85 % over-occluded (README); bounds at about twice that
+    assert miss < 0.003
+    assert over < 0.04
 
 
 def test_occluder_behind_sensor_changes_nothing(f1, R15):

@@ -155,12 +155,14 @@ def test_all_features_all_devices_from_a_raised_textbook_viewpoint(rc):
     f = _reference_feature(scene)
     res = rc.check([g.name for g in scene.features], textbook(f, 700.0))
     k = sum(len(g.surface_points) for g in scene.features)
-    if res.reachable:
-        for d in res.devices.values():
-            assert d.in_image.shape == d.visible.shape == (k,)
-            assert len(d.hidden_by) == k
-            assert d.ok == bool(np.all(d.in_image & d.visible))
-        assert res.ok == all(d.ok for d in res.devices.values())
+    assert res.reachable                          # the pose is chosen reachable: the checks below run
+    assert set(res.devices) == set(scene.sensor.device_names)
+    for d in res.devices.values():
+        assert d.in_image.shape == d.visible.shape == (k,)
+        assert len(d.hidden_by) == k
+        assert d.ok == bool(np.all(d.in_image & d.visible))
+        assert all((h is None) == v for h, v in zip(d.hidden_by, d.visible))   # a cause for every hidden point
+    assert res.ok == all(d.ok for d in res.devices.values())
 
 
 def test_lens_on_the_flange_is_rendered_from_a_nudged_camera():

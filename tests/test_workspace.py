@@ -11,8 +11,8 @@ from cspace_gym.scene import load_scene
 from cspace_gym.spaces import c7_space
 from cspace_gym.spaces.workspace import KinematicRegion, ShellRegion, c8_space, wrist_centre
 from cspace_gym.transforms import NULL_ORIENTATION, euler_zyx, invert, make_transform, pose
+from envs import fanuc
 
-fanuc = pytest.importorskip("envs.fanuc")   # skipped only when the simulation module is absent
 
 MOUNT = pose([0, 0, 250], [0, 0, 0])
 #: reference-device world rotations: looking down (paper's academic tilt), tilted sideways, looking up
@@ -121,7 +121,7 @@ def test_kinematic_agrees_with_analytic_ik(R_ref, base):
     T = robot.tool0_in_base(make_transform(np.broadcast_to(R_ref, (len(far), 3, 3)), P[far]))
     ik = np.array([len(fanuc.inverse_kinematics(Ti)) > 0 for Ti in T])
     assert 0.15 < inside.mean() < 0.85
-    assert (ik == inside).mean() >= 0.99
+    assert np.array_equal(ik, inside), f"{(ik != inside).sum()} of {len(far)} disagree"   # README: 100 %
 
 
 @pytest.mark.parametrize("R_ref, lo, hi", [
