@@ -34,6 +34,14 @@ class Projection(NamedTuple):
     far_mm: float
 
 
+class VisualShape(NamedTuple):
+    """One visual shape of a body (see :meth:`Simulator.visual_shapes`), mm."""
+    link: str
+    kind: str
+    size_mm: tuple
+    pose_mm: np.ndarray
+
+
 def projection_from_frustum(left_mm, right_mm, top_mm, bottom_mm, near_mm, far_mm) -> Projection:
     """Off-axis projection from a window on the near plane, in OpenCV camera coordinates.
 
@@ -275,6 +283,28 @@ class Simulator:
             return pos_quat_to_pose(pos, quat) @ np.linalg.inv(self._base_inertial[name])
         state = self._p.getLinkState(uid, link, computeForwardKinematics=True)
         return pos_quat_to_pose(state[4], state[5])
+
+    def visual_shapes(self, name: str) -> list:
+        """The rendered geometry of a body at its current placement, one :class:`VisualShape`
+        per visual shape: ``kind`` "box" (``size_mm`` = full extents x, y, z), "cylinder" /
+        "capsule" (length, radius; axis = the shape frame's z), "sphere" (radius,), "mesh"
+        (no size: the vertices are not kept by pybullet; a cell's meshes come from its
+        scene) or "plane"; ``pose_mm`` the 4x4 world pose of the shape frame. For geometry
+        checks independent of the renderer (e.g. ray casting the same cell with trimesh)."""
+        uid = self._bodies[name]
+        links = {i: n for n, i in self._links[name].items()}
+        kinds = {pybullet.GEOM_BOX: "box", pybullet.GEOM_CYLINDER: "cylinder",
+                 pybullet.GEOM_CAPSULE: "capsule", pybullet.GEOM_SPHERE: "sphere",
+                 pybullet.GEOM_MESH: "mesh", pybullet.GEOM_PLANE: "plane"}
+        out = []
+        for v in self._p.getVisualShapeData(uid):
+            link, geom, dims, pos, quat = v[1], v[2], v[3], v[5], v[6]
+            kind = kinds.get(geom, str(geom))
+            size = {"box": dims[:3], "cylinder": dims[:2], "capsule": dims[:2],
+                    "sphere": dims[:1]}.get(kind, ())
+            pose = self.link_pose(name, links[link]) @ pos_quat_to_pose(pos, quat)
+            out.append(VisualShape(links[link], kind, tuple(float(d) / MM for d in size), pose))
+        return out
 
     # ------------------------------------------------------------------ collision
     def closest_points_distance(self, body_a: str, body_b: str, max_distance_mm: float,

@@ -265,7 +265,8 @@ class ViewpointSearchEnv(gym.Env):
         info.update(in_cspace=bool(in_cspace), render_ok=render_ok, ik_ok=bool(ik_ok), collision_free=placed,
                     success=success,
                     constraints=sat, margins=margins,
-                    violated=",".join(k for k, v in sat.items() if not v))
+                    violated=",".join(k for k, v in sat.items() if not v),
+                    joints_deg=self._q.copy())
         return self._obs(), float(reward), terminated, truncated, info
 
     def _reached(self) -> np.ndarray:
