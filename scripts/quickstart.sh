@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # One command to set everything up and run a job, on a fresh machine:
 #   bash scripts/quickstart.sh demo [demo options]   # the main job (C-space demo)
-#   bash scripts/quickstart.sh test [pytest options] # the test suite
+#   bash scripts/quickstart.sh test [pytest options] # the test suite (quick default: not slow;
+#                                                    # .ci/run adds -m "not bench": slow tests too)
 # It creates .venv (override with VENV=...), installs the CPU torch wheel first
 # (torch==2.13.0: plain "torch" would pull a multi-GB CUDA build), then the package.
 set -euo pipefail
