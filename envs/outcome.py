@@ -19,8 +19,9 @@ confirms, rendered as seen by every device.
 
 Batched twin: stages 1-2 are array functions (``fanuc.inverse_kinematics_batch``,
 ``AnalyticCheck.margins`` / ``ok`` take (n, 4, 4) poses); a vector env runs them for N poses at
-once, then calls :func:`confirm_pose` for each pose that passed (the only per-pose, pybullet
-stage) and :func:`succeeded` / :func:`envs.reward.rewards` on arrays.
+once, then calls :func:`confirm_pose` for each pose (it places and renders only those that
+passed; for the others it only assembles the Outcome) and :func:`succeeded` /
+:func:`envs.reward.rewards` on arrays.
 """
 from __future__ import annotations
 
@@ -173,4 +174,5 @@ def outcome_info(outcome: Outcome) -> dict:
     return {"in_cspace": outcome.in_cspace, "render_ok": outcome.render_ok, "ik_ok": outcome.ik_ok,
             "collision_free": outcome.collision_free, "success": outcome.success, "confirm": outcome.confirm,
             "constraints": sat, "margins": dict(outcome.margins), "groups": outcome.groups,
-            "violated": ",".join(k for k, v in sat.items() if not v)}
+            "violated": ",".join(k for k, v in sat.items() if not v), "reached_pose": outcome.reached.copy(),
+            "joints_deg": outcome.joints.copy()}

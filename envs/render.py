@@ -61,7 +61,7 @@ PAD_PX = 1
 MAX_PX = 256  # largest ROI side; beyond it the resolution degrades (reported in mm_per_px)
 MAX_SLOPE_RAD = math.radians(80.0)  # incidence cap of the slope term of the tolerance
 BACK_FACING = "back-facing"
-CAMERA_NUDGE_MM = 0.5  # see RenderCheck._camera_pose
+CAMERA_NUDGE_MM = 0.5  # see RenderCheck.camera_pose
 
 
 @dataclass
@@ -185,10 +185,12 @@ class RenderCheck:
         tool0 = frames[5] @ fanuc.T_FLANGE_TOOL0
         return np.vstack([frames[:, :3, 3], tool0[:3, 3], self.cell.base[:3, 3]])
 
-    def _camera_pose(self, T_dev, origins=None):
-        """The device pose, moved CAMERA_NUDGE_MM back along its axis if its origin is that
-        close to a robot link frame (TinyRenderer can hang there, bullet3 #2297). ``origins``:
-        :meth:`_link_origins`, computed once per check for all devices."""
+    def camera_pose(self, T_dev, origins=None):
+        """The pose (4x4, mm) device pose ``T_dev`` is rendered from: ``T_dev`` itself, or moved
+        CAMERA_NUDGE_MM back along its axis if its origin is that close to a robot link frame
+        (TinyRenderer can hang there, bullet3 #2297, ``docs/pybullet_notes.md``). ``origins``:
+        :meth:`_link_origins` when the caller has them (a check computes them once for every
+        device)."""
         origins = self._link_origins() if origins is None else origins
         if np.min(np.linalg.norm(origins - T_dev[:3, 3], axis=1)) >= CAMERA_NUDGE_MM:
             return T_dev
@@ -199,7 +201,7 @@ class RenderCheck:
     def _check_device(self, dev, T_dev, feats, return_images, origins=None):
         t0 = time.perf_counter()
         sim = self.cell.sim
-        T_true, T_dev = T_dev, self._camera_pose(T_dev, origins)
+        T_true, T_dev = T_dev, self.camera_pose(T_dev, origins)
         R, o = T_dev[:3, :3], T_dev[:3, 3]
         A, b = self._lateral[dev]
         pts, idx, vis, rdep, tol, hid, imgs = [], [], [], [], [], [], []

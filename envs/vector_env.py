@@ -122,6 +122,7 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
     def __init__(self, num_envs: int = 1, task: str = "fixed", multi: bool = False, scene: str | None = None,
                  features=None, reward_mode: str = "sparse", action_mode: str = "absolute", horizon: int = 20,
                  obs_depth: bool = False, render_mode: str | None = None, confirm: str = "render",
+                 tasks=None, split: str = "train", level: str | None = None,
                  autoreset_mode: str | AutoresetMode = "next_step"):
         n = _check_num_envs(num_envs)
         self.autoreset_mode = _check_autoreset(autoreset_mode)
@@ -133,7 +134,7 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         #: The core env: its cell is the one pybullet client; its reset draws every sub-env's task.
         self.core = ViewpointSearchEnv(task=task, multi=multi, scene=scene, features=features,
                                        reward_mode=reward_mode, action_mode=action_mode, horizon=horizon,
-                                       confirm=confirm)
+                                       confirm=confirm, tasks=tasks, split=split, level=level)
         self.num_envs = n
         self.metadata = {"autoreset_mode": self.autoreset_mode}
         self.render_mode = None
