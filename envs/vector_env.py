@@ -89,6 +89,8 @@ class _Columns:
         if key not in self.data:
             if type(value) in (int, float, bool) or isinstance(value, np.number):
                 self.data[key] = np.zeros(self.n, dtype=type(value))
+            elif isinstance(value, np.ndarray):
+                self.data[key] = np.zeros((self.n, *value.shape), dtype=value.dtype)
             else:
                 self.data[key] = np.full(self.n, None, dtype=object)
         return self.data[key]
@@ -114,7 +116,8 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
     """N :class:`envs.viewpoint_env.ViewpointSearchEnv` sub-envs in one pass (module doc).
 
     Arguments: ``num_envs`` and the single env's (``task``, ``multi``, ``scene``, ``features``,
-    ``reward_mode``, ``action_mode``, ``horizon``, ``confirm``), ``autoreset_mode``
+    ``reward_mode``, ``action_mode``, ``horizon``, ``confirm``, ``tasks``, ``split``, ``level``),
+    ``autoreset_mode``
     (``"next_step"`` | ``"same_step"``). ``obs_depth`` and ``render_mode`` are not supported
     (they render every sub-env every step, which is what this class avoids).
     """
@@ -250,7 +253,7 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         success = np.zeros(n, bool)
         c_vec, m_vec = self._outcome_vectors(groups, ik_ok)
         info = _Columns(n)
-        self._fast_info(info, keys, sat, margins, in_cspace, ik_ok, groups[0])
+        self._fast_info(info, keys, sat, margins, in_cspace, ik_ok, groups[0], reached, joints)
         # in the C-space and reachable: the single env's pose evaluation, one by one
         for i in slow:
             task = self.tasks[i]
@@ -344,7 +347,7 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         c[:, GROUPS.index("ik")] = np.where(ik_ok, 1.0, -1.0)
         return c, m
 
-    def _fast_info(self, info: _Columns, keys, sat, margins, in_cspace, ik_ok, group_ok) -> None:
+    def _fast_info(self, info: _Columns, keys, sat, margins, in_cspace, ik_ok, group_ok, reached, joints) -> None:
         """:func:`envs.outcome.outcome_info` of analytically rejected outcomes, as columns."""
         n = self.num_envs
         d = info.data
@@ -368,6 +371,8 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         codes, inv = np.unique(np.packbits(bits, axis=1), axis=0, return_inverse=True)
         text = [",".join(k for k, b in zip(keys, np.unpackbits(c)[:len(keys)]) if b) for c in codes]
         d["violated"] = np.array(text, dtype=object)[inv.reshape(-1)]
+        d["reached_pose"] = reached.copy()
+        d["joints_deg"] = joints.copy()
 
     # ------------------------------------------------------------------ lifecycle
     def close_extras(self, **kwargs):
