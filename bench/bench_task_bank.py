@@ -1,4 +1,4 @@
-"""Benchmark of the task bank (issue 10 §1): randomised reset from a bank against the reset that
+"""Benchmark of the task bank: randomised reset from a bank against the reset that
 draws and measures a fresh task, and the bank's build rate.
 
 Reset times are means over ``--resets`` calls of ``env.reset(seed=k)``, each after one step
