@@ -5,9 +5,8 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from cspace_gym.integrate import integrate
-
 from .cell import Cell
+from .oracle import sample_valid_action
 from .observation import (depth_vector, observation_space, outcome_vectors, sensor_vector, task_part)
 from .outcome import check_confirm, evaluate_pose, outcome_info
 from .render import RenderCheck
@@ -19,8 +18,6 @@ __all__ = ["ViewpointSearchEnv", "STEP_COST", "SHAPING"]
 
 DELTA_SCALE = 0.25
 MAX_TASK_DRAWS = 100
-ORACLE_ORIENTATIONS = 30
-ORACLE_POSITIONS = 16
 
 
 class ViewpointSearchEnv(gym.Env):
@@ -62,7 +59,10 @@ class ViewpointSearchEnv(gym.Env):
     ``in_cspace``, ``ik_ok``, ``collision_free`` (None: placement not run), ``render_ok`` (None:
     not rendered), ``success``, ``confirm``; ``constraints`` / ``margins`` per constraint key
     (:class:`envs.analytic.Constraint`, displayed ``"group[device]"``), ``groups`` (outcome per
-    group of :data:`envs.analytic.GROUPS`, None: not evaluated), ``violated``; and the task's
+    group of :data:`envs.analytic.GROUPS`, None: not evaluated), ``violated``, ``reached_pose``
+    ((4, 4) float64 world pose of the reference device the robot reached, mm: the observation's
+    ``sensor_pose`` is its float32, metre-scaled copy), ``joints_deg`` (the robot's joints after
+    the step, degrees: ``reached_pose`` is their FK); and the task's
     Monte-Carlo figures (``random_success_probability``, ``cspace_volume_mm3``, ...).
 
     ## Starting State
@@ -101,6 +101,8 @@ class ViewpointSearchEnv(gym.Env):
     and ``stats`` (the Monte-Carlo figures also in ``info``). ``env.unwrapped.reachable(T)``:
     collision-free analytic IK of a reference-device pose. ``env.unwrapped.sample_valid_action(rng)``:
     a uniform sample of the joint C-space that is reachable (the oracle), or None.
+    ``env.unwrapped.reached_pose``: the reference device's pose at the current joints (4x4, mm;
+    ``obs["sensor_pose"]`` holds it in float32, metres).
 
     ## Version History
     * v0: initial version (the episode length argument, first called ``max_episode_steps``,
@@ -180,6 +182,11 @@ class ViewpointSearchEnv(gym.Env):
     def _install(self, task):
         self.cell.set_task_boxes(task.boxes)
 
+    def install(self, task) -> None:
+        """Put ``task``'s bodies into the cell in place of the installed task's (public for
+        :mod:`envs.vector_env`, whose sub-envs share this env's cell)."""
+        self._install(task)
+
     def _reachable(self, T) -> bool:
         return bool(self.cell.solve_ik(T, max_solutions=1))
 
@@ -257,7 +264,7 @@ class ViewpointSearchEnv(gym.Env):
     def _obs(self) -> dict:
         c, m = outcome_vectors(*self._last)
         obs = {**{k: v.copy() for k, v in self._task_obs.items()},
-               "sensor_pose": sensor_vector(self._reached()),
+               "sensor_pose": sensor_vector(self.reached_pose),
                "action": self._a.astype(np.float32), "constraints": c, "margins": m}
         if self.obs_depth:
             self._sync()
@@ -291,8 +298,10 @@ class ViewpointSearchEnv(gym.Env):
         self._a = a
         self._steps += 1
 
-    def _reached(self) -> np.ndarray:
-        """Reference device pose of the current joints (numpy FK, as ``Cell.reached_pose``)."""
+    @property
+    def reached_pose(self) -> np.ndarray:
+        """World pose (4x4, mm) of the reference device at the robot's current joints (numpy FK):
+        what ``obs["sensor_pose"]`` holds in float32, base frame, metres."""
         return self.cell.reached_pose(self._q)
 
     def _sync(self):
@@ -306,35 +315,13 @@ class ViewpointSearchEnv(gym.Env):
         """An action whose pose is drawn from the joint C-space (uniform in the convex part of
         C1-C5/C7 inside the action region for an orientation drawn from the action
         distribution, rejecting occlusion (C6) and workspace (C8) by the exact analytic check),
-        reachable collision-free by analytic IK; ``None`` when the task has no solution.
+        reachable collision-free by analytic IK; ``None`` when the task has no solution
+        (:func:`envs.oracle.sample_valid_action`).
         ``rng`` defaults to a generator seeded at reset (the env's ``np_random`` is untouched)."""
         if self.task is None:
             raise RuntimeError("call reset() before sample_valid_action()")
         rng = self._oracle_rng if rng is None else rng
-        task = self.task
-        amap, sensor = task.action_map, task.scene.sensor
-        box = amap.position_box()
-        for _ in range(ORACLE_ORIENTATIONS):
-            a = amap.sample(1, rng)
-            R = amap.rotations(a)
-            res = integrate(sensor, list(task.targets), R, bodies=(), robot=None, occlusion=None, volumes=False)
-            if res.is_empty:
-                continue
-            P = res.space().convex.intersect(box)
-            if P.is_empty:
-                continue
-            pos = P.sample(ORACLE_POSITIONS, rng)
-            T = np.broadcast_to(np.eye(4), (len(pos), 4, 4)).copy()
-            T[:, :3, :3], T[:, :3, 3] = R[0], pos
-            for Ti in T[task.check.ok(T)]:
-                if self._reachable(Ti):
-                    act = amap.action(Ti)
-                    if act is not None:
-                        return act
-        valid = task.stats.get("valid_actions", np.zeros((0, 6)))
-        if len(valid):
-            return valid[int(rng.integers(len(valid)))].astype(np.float32)
-        return None
+        return sample_valid_action(self.task, self._reachable, rng)
 
     # ------------------------------------------------------------------ render / lifecycle
     def render(self):
