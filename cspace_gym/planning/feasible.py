@@ -15,15 +15,15 @@ ball are skipped or truncated only outside it).
 
 Non-emptiness (:meth:`FeasibilityOracle.test`):
 
-* the convex part is empty (Chebyshev LP, radius <= 1e-7 mm) -> infeasible, certified;
 * the witnesses of its subsets (hints) are tried first: one in the joint space and reachable
   is a witness without the LP;
-* otherwise a *witness* is searched: the Chebyshev centre of the convex part, then
-  ``n_witness`` seeded uniform samples of it; a witness lies in the joint space (outside every
-  hole, inside every region) and, when an ``ik`` callable is given, the robot reaches its pose.
-  No witness -> the subset is treated as infeasible and counted in ``stats["no_witness"]``: a
-  free region thinner than the samples can resolve is missed. Feasible sets are always
-  certified by their witness.
+* else the convex part is empty (Chebyshev LP, radius <= 1e-7 mm) -> infeasible, certified;
+* else a *witness* is searched: the interior point of the convex part (its hint, e.g. the
+  ideal viewpoint, or its Chebyshev centre), then ``n_witness`` seeded uniform samples of it;
+  a witness lies in the joint space (outside every hole, inside every region) and, when an
+  ``ik`` callable is given, the robot reaches its pose. No witness -> the subset is treated
+  as infeasible and counted in ``stats["no_witness"]``: a free region thinner than the
+  samples can resolve is missed. Feasible sets are always certified by their witness.
 
 The enumeration over subsets is :mod:`.enumerate`.
 """
@@ -221,14 +221,17 @@ class FeasibilityOracle:
 
     def witness(self, space: CSpace, r: int, n: int, best: bool, subset: Sequence[int] | None = None) -> Witness | None:
         """A witness pose of ``space`` (see the module docstring). ``best``: the candidate of
-        largest margin among the Chebyshev centre and ``n`` samples; otherwise the Chebyshev
-        centre when it is a witness, else the best of ``n`` samples. ``subset``: the features
+        largest margin among the Chebyshev centre and ``n`` samples; otherwise the polytope's
+        interior point (its interior hint when that lies inside, else the Chebyshev centre)
+        when it is a witness, else the best of the first chunk of ``n`` samples holding one. ``subset``: the features
         of a joint space of this oracle (faster hole test); None: any space."""
         conv = space.convex
         if conv.is_empty:
             return None
-        centre = conv.chebyshev[0][None]
-        cand = centre if best is False else np.vstack([centre, conv.sample(n, self.rng)])
+        if best:
+            cand = np.vstack([conv.chebyshev[0][None], conv.sample(n, self.rng)])
+        else:       # the interior hint (a per-feature space's ideal viewpoint) spares the LP
+            cand = conv.interior_point()[None]
         pick = (lambda c: self._pick(space, r, subset, c)) if subset is not None else \
             (lambda c: self._pick_any(space, r, c))
         w = pick(cand)
