@@ -116,3 +116,16 @@ def test_housing_cover_is_exact_and_validated():
         HousingSpec((200, 120, 60), (Pocket(-80, -20, -40, 20, 30),), (Boss(-50, 0, 10, 5),))
     with pytest.raises(ValueError, match=r"pockets\[0\]"):
         housing_from_dict({"block": [200, 120, 60], "pockets": [[1, 2, 3]]})
+
+
+def test_bad_planning_arguments_fail_before_any_work():
+    from cspace_gym.planning import plan_scene
+    from cspace_gym.scene import load_scene
+
+    scene = load_scene("inspection")
+    for kw, msg in ((dict(time_limit=0), "time_limit"), (dict(max_tests=0), "max_tests"),
+                    (dict(orientations=0), "positive integer")):
+        with pytest.raises(ValueError, match=msg):
+            plan_scene(scene, ["t1"], **kw)
+    with pytest.raises(ValueError, match="unique"):
+        plan_scene(scene, ["t1", "t1"])

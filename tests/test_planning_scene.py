@@ -135,7 +135,7 @@ def test_shared_shadows_match_occlusion_holes(scene):
     blocked = 0
     for r in range(len(R)):
         space = integrate(scene.sensor, [f], R[r:r + 1], occlusion=None, volumes=False).space()
-        ours = space.subtract(*cache.holes(f, [scene.object_body], space, oracle._device_offsets(space)))
+        ours = space.subtract(*cache.holes(f, [scene.object_body], space, oracle.device_offsets(space)))
         ref = space.subtract(*occlusion_holes(space, scene.sensor, [f], [scene.object_body]))
         pts = space.convex.sample(3000, rng)
         a, b = ours.contains(pts), ref.contains(pts)

@@ -141,7 +141,7 @@ class FeasibilityOracle:
                     space = c8_space(space, self.robot, sensor=self.sensor)
                 bodies = self._facing_bodies(f, space)
                 if bodies:
-                    holes = self._shadows.holes(f, bodies, space, self._device_offsets(space))
+                    holes = self._shadows.holes(f, bodies, space, self.device_offsets(space))
                     if holes is None:
                         holes = occlusion_holes(space, self.sensor, [f], bodies)
                     space = space.subtract(*holes, label="C6")
@@ -161,7 +161,7 @@ class FeasibilityOracle:
             return bodies
         n, g = f.normal, f.position
         V = space.convex.vertices
-        lowest = min(float(np.min((V + off - g) @ n)) for off in self._device_offsets(space))
+        lowest = min(float(np.min((V + off - g) @ n)) for off in self.device_offsets(space))
         low_pts = float(np.min((f.surface_points - g) @ n))
         if lowest <= 0 or abs(low_pts) > 1e-9:
             return bodies
@@ -177,7 +177,7 @@ class FeasibilityOracle:
                 out.append(self._reduced[k])
         return out
 
-    def _device_offsets(self, space: CSpace) -> list[FloatArray]:
+    def device_offsets(self, space: CSpace) -> list[FloatArray]:
         """World offsets from the positioning frame to every device origin (one rotation)."""
         R = space.rotations[0]
         T0 = self.sensor.frame_offset(space.frame)

@@ -139,8 +139,10 @@ def plan_viewpoints(sensor: Sensor, features: Sequence[Feature], rotations: Floa
     names = [f.name for f in feats]
     if len(set(names)) != len(names):
         raise ValueError(f"planning: feature names must be unique, got {names}")
-    if int(n_viewpoint) != n_viewpoint or n_viewpoint < 1:
-        raise ValueError(f"planning: n_viewpoint must be a positive integer, got {n_viewpoint!r}")
+    _check_positive_int("n_viewpoint", n_viewpoint)
+    _check_positive_int("max_tests", max_tests)
+    if not (isinstance(time_limit, (int, float)) and np.isfinite(time_limit) and time_limit > 0):
+        raise ValueError(f"planning: time_limit must be a positive number of seconds, got {time_limit!r}")
     oracle = FeasibilityOracle(sensor, feats, rotations, bodies, robot, ik, rng, n_witness)
     sets, enum = maximal_feasible_sets(oracle, max_tests=max_tests, progress=progress)
     members = [s.features for s in sets]
@@ -163,6 +165,11 @@ def plan_viewpoints(sensor: Sensor, features: Sequence[Feature], rotations: Floa
     return Plan(tuple(names), sensor.reference, len(oracle.rotations), viewpoints, cover.count, cover.lower_bound,
                 cover.lp_value, cover.status, uncoverable, len(greedy), len(coverable), tour,
                 time.perf_counter() - t0, [(s.rotation, tuple(names[i] for i in s.features)) for s in sets], stats)
+
+
+def _check_positive_int(name: str, value) -> None:
+    if isinstance(value, bool) or int(value) != value or value < 1:
+        raise ValueError(f"planning: {name} must be a positive integer, got {value!r}")
 
 
 def plan_scene(scene, features: Sequence[str] | None = None, *, orientations: int | None = None, ik: IK | None = None,
