@@ -17,6 +17,13 @@ Decompositions of a non-convex mesh (``make_body(..., decomposition=...)``):
     are fitted to its own samples and can sit inside the surface by a fraction of a mm),
     every piece is inflated (its facet planes moved outward) by the largest such gap plus
     :data:`COVER_MARGIN`. ``Body.info`` records the inflation and the pieces' excess volume.
+    Above :data:`COACD_MAX_FACES` faces the decomposition is not attempted (its cost grows
+    with the mesh and its concavity: more than 10 min on a 23 000-triangle plate) and the body
+    is treated as ``"triangles"``, which is exact too.
+``"triangles"``
+    no pieces: the occlusion step casts the shadow of every front-facing triangle that
+    survives view-cone culling (:mod:`cspace_gym.spaces.triangle_shadows`): exact for any
+    closed mesh, no preprocessing, cost in the triangles near the lines of sight.
 ``"hull"``
     the convex hull: one piece, conservative, loose for hollow or bent bodies.
 """
@@ -44,6 +51,11 @@ COACD_PARAMS = dict(threshold=0.02, preprocess_mode="off", resolution=2000, mcts
 COVER_SAMPLES = 20000
 #: Extra outward offset (mm) added to the measured coverage gap when pieces are inflated.
 COVER_MARGIN = 1e-3
+#: Non-convex meshes with more faces than this are not decomposed by coacd: ``"exact"`` then
+#: means ``"triangles"`` (:func:`make_body`).
+COACD_MAX_FACES = 2000
+#: Above this many faces :meth:`Body.distance` queries trimesh's triangle R-tree.
+DISTANCE_TREE_FACES = 2000
 #: A mesh is convex when its hull volume exceeds its volume by at most this fraction.
 CONVEX_RTOL = 1e-6
 
@@ -74,6 +86,14 @@ class Body:
         return tuple(Polytope.from_points(p) for p in self.pieces)
 
     @cached_property
+    def triangle_set(self):
+        """The mesh's triangles prepared for view-cone culling
+        (:class:`cspace_gym.spaces.triangle_shadows.TriangleSet`)."""
+        from .spaces.triangle_shadows import TriangleSet
+
+        return TriangleSet.from_mesh(self.mesh.triangles, self.mesh.face_normals)
+
+    @cached_property
     def intersector(self):
         """trimesh ray intersector on the mesh (embree when available, see
         :func:`ray_intersector`)."""
@@ -84,8 +104,12 @@ class Body:
         return np.asarray(self.mesh.bounds, float)
 
     def distance(self, points: ArrayLike) -> FloatArray:
-        """Unsigned distance (mm) of points to the mesh surface (exact, per triangle)."""
+        """Unsigned distance (mm) of points to the mesh surface (exact: per triangle for small
+        meshes, through trimesh's R-tree of triangles above :data:`DISTANCE_TREE_FACES`)."""
         p = np.atleast_2d(np.asarray(points, float))
+        if len(self.mesh.faces) > DISTANCE_TREE_FACES:
+            _, dist, _ = trimesh.proximity.closest_point(self.mesh, p)
+            return np.asarray(dist, float)
         tri = self.mesh.triangles
         out = np.empty(len(p))
         for i, x in enumerate(p):
@@ -198,11 +222,12 @@ def make_body(name: str, mesh: trimesh.Trimesh, decomposition: str = "exact") ->
     """Validate ``mesh`` (watertight, a volume, finite, not flat) and build its convex pieces.
 
     A convex mesh is one piece (its hull vertices). A non-convex mesh: ``"exact"`` -> verified
-    and, if needed, inflated coacd pieces; ``"hull"`` -> its convex hull. Raises ``ValueError``
-    naming the body and the reason."""
+    and, if needed, inflated coacd pieces (``"triangles"`` above :data:`COACD_MAX_FACES`
+    faces); ``"triangles"`` -> no pieces, triangle shadows; ``"hull"`` -> its convex hull.
+    Raises ``ValueError`` naming the body and the reason."""
     mesh = _validate(name, mesh)
-    if decomposition not in ("exact", "hull"):
-        raise ValueError(f"body {name}: decomposition must be 'exact' or 'hull', got {decomposition!r}")
+    if decomposition not in ("exact", "hull", "triangles"):
+        raise ValueError(f"body {name}: decomposition must be 'exact', 'triangles' or 'hull', got {decomposition!r}")
     hull = mesh.convex_hull
     vol = float(mesh.volume)
     convex = float(hull.volume) - vol <= CONVEX_RTOL * float(hull.volume)
@@ -210,6 +235,9 @@ def make_body(name: str, mesh: trimesh.Trimesh, decomposition: str = "exact") ->
     if convex or decomposition == "hull":
         pieces = [np.asarray(hull.vertices, float)]
         info["pieces_volume"] = float(hull.volume)
+    elif decomposition == "triangles" or len(mesh.faces) > COACD_MAX_FACES:
+        pieces = []
+        info.update(decomposition="triangles", faces=len(mesh.faces))
     else:
         pieces, extra = _coacd_pieces(name, mesh)
         info.update(extra)

@@ -4,7 +4,16 @@ Representation (see ``../shared/design/architecture.md``): a convex part in half
 minus a union of convex "holes" (occlusion shadows, the inside of a workspace shell), each a
 :class:`~cspace_gym.polytope.Polytope`. Membership is a few matrix products, sampling is
 uniform in the convex part by tetrahedral decomposition with rejection of the holes, and
-manifold3d is only used where a mesh is needed (volume with holes, export).
+manifold3d is only used where a mesh is needed (export, and the volume of a space with few
+holes).
+
+Many holes. Membership and sampling test each point only against the holes whose boxes
+contain it (an R-tree, :mod:`cspace_gym.hole_index`) once there are more than
+:data:`INDEX_MIN_HOLES`. The volume is exact (qhull, or a manifold3d Boolean) up to
+``budget.exact_volume_max_holes`` holes and a seeded Monte Carlo estimate with its standard
+error above (:meth:`CSpace.volume_estimate`); a mesh (export) is refused above
+``budget.mesh_max_holes`` (:class:`~cspace_gym.budget.BudgetExceeded`), see
+:mod:`cspace_gym.budget`.
 
 The positions are those of the *positioning frame* (a device lens or the TCP) in the world
 frame; ``rotations`` holds the world rotations of the positioning frame for which the space is
@@ -18,6 +27,7 @@ from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
+from .budget import DEFAULT_BUDGET, Budget, BudgetExceeded, VolumeEstimate
 from .polytope import Polytope
 from .transforms import make_transform
 from .types import BoolArray, FloatArray, ArrayLike
@@ -58,6 +68,7 @@ class CSpace:
     holes: Sequence[Polytope] = field(default_factory=tuple)
     regions: Sequence[Region] = field(default_factory=tuple)
     meta: dict = field(default_factory=dict, compare=False)
+    budget: Budget = field(default=DEFAULT_BUDGET, compare=False)
 
     def __post_init__(self):
         R = np.asarray(self.rotations, float).reshape(-1, 3, 3)
@@ -74,18 +85,39 @@ class CSpace:
     def contains(self, positions: ArrayLike, tol: float = 0.0) -> BoolArray:
         """Vectorised membership of positioning-frame positions (n, 3)."""
         p = np.atleast_2d(np.asarray(positions, float))
-        inside = self.convex.contains(p, tol)
+        inside = self._membership_convex.contains(p, tol)
         for region in self.regions:
             idx = np.flatnonzero(inside)
             if len(idx) == 0:
                 break
             inside[idx[~region.contains(p[idx])]] = False
+        if len(self.holes) > INDEX_MIN_HOLES and tol >= 0:
+            idx = np.flatnonzero(inside)
+            if len(idx):
+                inside[idx[self._hole_index.inside_any(p[idx], shrink=tol)]] = False
+            return inside
         for hole in self.holes:
             idx = np.flatnonzero(inside)
             if len(idx) == 0:
                 break
             inside[idx[hole.contains(p[idx], -tol)]] = False
         return inside
+
+    @cached_property
+    def _membership_convex(self) -> Polytope:
+        """The convex part with only its facet rows once it has many (a certified range
+        stacks thousands of rows, most redundant) and holes or regions make membership a hot
+        path (rejection sampling, Monte Carlo volumes)."""
+        if (self.holes or self.regions) and len(self.convex.A) > REDUCE_MIN_ROWS and not self.convex.is_empty:
+            return self.convex.reduced()
+        return self.convex
+
+    @cached_property
+    def _hole_index(self):
+        from .hole_index import HoleIndex
+
+        lo, hi = _box(self.convex)
+        return HoleIndex(self.holes, lo, hi)
 
     def margin(self, positions: ArrayLike) -> FloatArray:
         """Signed distance-like margin (mm): >= 0 inside. Without holes it is the distance to
@@ -101,6 +133,7 @@ class CSpace:
     # ------------------------------------------------------------------ geometry
     @property
     def is_empty(self) -> bool:
+        """No interior: exact for a convex space; otherwise the volume (estimate) is 0."""
         return self.convex.is_empty if self.is_convex else self.volume <= 0.0
 
     @property
@@ -112,20 +145,47 @@ class CSpace:
     def _mesh(self):
         from .mesh import cspace_mesh
 
+        if len(self.holes) > self.budget.mesh_max_holes:
+            raise BudgetExceeded(f"{self.label} mesh", "holes in a mesh Boolean", len(self.holes),
+                                 self.budget.mesh_max_holes, "manifold3d subtracts every hole; use the Monte Carlo "
+                                 "volume_estimate() or samples instead of a mesh")
         return cspace_mesh(self)
 
     @property
     def mesh_vertices(self) -> FloatArray:
         return self._mesh[0]
 
-    @cached_property
+    @property
     def volume(self) -> float:
-        """Volume in mm^3 (exact for the convex part; mesh Booleans otherwise)."""
-        if self.is_convex:
-            return self.convex.volume
-        from .mesh import mesh_volume
+        """Volume in mm^3: ``volume_estimate().value``."""
+        return self.volume_estimate().value
 
-        return mesh_volume(*self._mesh)
+    def volume_estimate(self) -> VolumeEstimate:
+        """Volume (mm^3) with its method and standard error: exact (qhull) for a convex space,
+        exact (manifold3d Boolean) with at most ``budget.exact_volume_max_holes`` holes, else
+        Monte Carlo: ``budget.volume_samples`` points uniform in the convex part (seeded by
+        ``budget.volume_seed``, so deterministic), ``V = V_convex k / n`` with standard error
+        ``V_convex sqrt(p (1 - p) / n)``, p = k / n (``V_convex / n`` when k is 0 or n)."""
+        cached = self.__dict__.get("_volume")
+        if cached is not None:
+            return cached
+        if self.is_convex:
+            est = VolumeEstimate(float(self.convex.volume), 0.0, "exact")
+        elif self.convex.is_empty:
+            est = VolumeEstimate(0.0, 0.0, "exact")
+        elif len(self.holes) <= self.budget.exact_volume_max_holes:
+            from .mesh import mesh_volume
+
+            est = VolumeEstimate(float(mesh_volume(*self._mesh)), 0.0, "exact")
+        else:
+            n = self.budget.volume_samples
+            vc = float(self.convex.volume)
+            k = int(self.contains(self.convex.sample(n, np.random.default_rng(self.budget.volume_seed))).sum())
+            p = k / n
+            se = vc * np.sqrt(p * (1 - p) / n) if 0 < k < n else vc / n
+            est = VolumeEstimate(vc * p, float(se), "monte_carlo", n)
+        self.__dict__["_volume"] = est
+        return est
 
     def to_trimesh(self):
         """The space as a ``trimesh.Trimesh`` (watertight)."""
@@ -144,26 +204,31 @@ class CSpace:
         self.to_trimesh().export(path)
 
     # ------------------------------------------------------------------ sampling
-    def sample(self, n: int, rng: np.random.Generator, max_tries: int = 50_000_000) -> FloatArray:
+    def sample(self, n: int, rng: np.random.Generator, max_tries: int | None = None) -> FloatArray:
         """``n`` positions uniform in volume: uniform in the convex part (tetrahedral
         decomposition), rejecting regions and holes with batches sized by the acceptance
-        rate seen so far; raises after ``max_tries`` candidates."""
+        rate seen so far. Raises :class:`~cspace_gym.budget.BudgetExceeded` once the
+        candidates needed at the acceptance rate seen would pass ``max_tries`` (default
+        ``budget.max_sample_candidates``)."""
         if self.convex.is_empty:
             raise ValueError(f"CSpace.sample: {self.label} is empty")
         if self.is_convex:
             return self.convex.sample(n, rng)
+        max_tries = self.budget.max_sample_candidates if max_tries is None else int(max_tries)
         out, have, tries, batch = [], 0, 0, max(64, 2 * n)
         while have < n:
-            if tries >= max_tries:
-                raise ValueError(f"CSpace.sample: {self.label} is (numerically) empty: {have} of {n} "
-                                 f"accepted in {tries} candidates")
+            need = tries + (n - have) * tries / have if have else tries   # at the acceptance rate seen
+            if tries >= max_tries or need > max_tries:
+                raise BudgetExceeded(f"sample {self.label}", "candidates", int(max(need, tries)), max_tries,
+                                     f"{have} of {n} accepted in {tries} candidates from the convex part, "
+                                     f"{len(self.holes)} holes")
             cand = self.convex.sample(batch, rng)
             keep = cand[self.contains(cand)]
             out.append(keep)
             have += len(keep)
             tries += batch
             rate = max(have, 1) / tries
-            batch = int(min(2_000_000, max(64, 1.2 * (n - have) / rate)))
+            batch = int(min(2_000_000, max_tries - tries, max(64, 1.2 * (n - have) / rate)))
         return np.vstack(out)[:n]
 
     def poses(self, positions: ArrayLike, rotation_index: int = 0) -> FloatArray:
@@ -192,7 +257,7 @@ class CSpace:
                       self.frame,
                       label or "∩".join([self.label] + [o.label for o in others]),
                       self.holes + sum((tuple(o.holes) for o in others), ()),
-                      self.regions + sum((tuple(o.regions) for o in others), ()))
+                      self.regions + sum((tuple(o.regions) for o in others), ()), budget=self.budget)
 
     def subtract(self, *holes: Polytope, label: str | None = None) -> "CSpace":
         return replace(self, holes=self.holes + tuple(holes), label=label or self.label, meta=dict(self.meta))
@@ -211,6 +276,17 @@ class CSpace:
     def __repr__(self) -> str:
         return (f"CSpace({self.label}, frame={self.frame!r}, rows={len(self.convex.A)}, "
                 f"holes={len(self.holes)}, regions={len(self.regions)}, orientations={len(self.rotations)})")
+
+
+#: A convex part with more rows than this is reduced to its facets for membership (with holes).
+REDUCE_MIN_ROWS = 64
+#: Above this many holes membership goes through the R-tree of :mod:`cspace_gym.hole_index`.
+INDEX_MIN_HOLES = 16
+
+
+def _box(poly: Polytope) -> tuple[FloatArray, FloatArray]:
+    V = poly.vertices
+    return V.min(axis=0), V.max(axis=0)
 
 
 def _unique_rotations(R: FloatArray) -> FloatArray:

@@ -12,8 +12,10 @@ reference device); transforms chain through parents. ``robot.xyz/euler_zyx`` pla
 base_link (mounting surface, on the J1 axis) in the world; ``robot.mount`` is the reference
 device's lens frame in the tool0 frame.
 
-Built-in scenes (:func:`builtin_scenes`): ``academic`` (the paper's simulation-based analysis) and
-``comet`` (the paper's C6 case). The paper's object pose is fictitious; here the object frame sits
+Built-in scenes (:func:`builtin_scenes`): ``academic`` (the paper's simulation-based analysis),
+``comet`` (the paper's C6 case) and ``machined`` (a realistic-scale cell: the generated
+22 578-triangle plate of :mod:`cspace_gym.machined` as ``shape: machined_plate``, 21 features,
+5 clamps, a +-5 deg range). The paper's object pose is fictitious; here the object frame sits
 at world (1200, 0, 300) in both: 1200 mm in front of the robot on its x axis, on a 300 mm table.
 Measured: the reference camera s1 600 mm from f1 along its optical axis (middle working
 distance, the scene's orientation) is 1443 mm (academic) / 1366 mm (comet) from the base origin,
@@ -186,13 +188,18 @@ def _mesh_shape(rd: Reader, key, d, base_dir: Path):
         ext = rd.vec(f"{key}.shape.box", s["box"], 3)
         with rd.domain(f"{key}.shape.box"):
             return box_mesh(ext)
+    if s == "machined_plate":                         # generated, cspace_gym.machined
+        from .machined import plate_mesh
+
+        return plate_mesh()
     if s in ("icosahedron", "octahedron"):
         if "edge" not in d:
             rd.fail(f"{key}.edge", f"missing required field (a {s} needs its edge length)")
         edge = rd.num(f"{key}.edge", d["edge"])
         with rd.domain(f"{key}.edge"):
             return icosahedron_mesh(edge) if s == "icosahedron" else octahedron_mesh(edge)
-    rd.fail(f"{key}.shape", f"expected 'icosahedron', 'octahedron', {{box: [x, y, z]}} or a mesh, got {s!r}")
+    rd.fail(f"{key}.shape", f"expected 'icosahedron', 'octahedron', 'machined_plate', {{box: [x, y, z]}} or a mesh, "
+                            f"got {s!r}")
 
 
 def _body(rd: Reader, key, d, name, mesh, T):

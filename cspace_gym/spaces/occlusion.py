@@ -55,6 +55,7 @@ from ..feature import Feature
 from ..polytope import Polytope
 from ..sensor import Sensor
 from ..types import ArrayLike, BoolArray, FloatArray
+from .triangle_shadows import triangle_holes
 from .viewing import frame_geometry
 
 #: Thickness (mm) given to flat point sets before their hull is built.
@@ -154,9 +155,14 @@ def _exact_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, in
     holes, skipped, clipped = [], 0, 0
     surf = _surface(features, bodies, tol)
     for body in bodies:
+        by_triangles = body.info.get("decomposition") == "triangles"
         for g_eff, g, n, carried, buried in surf[body.name]:
             if buried:
                 holes.append(space.convex)
+                continue
+            if by_triangles:                        # exact, view-cone culled (triangle_shadows)
+                holes += triangle_holes(g_eff, body.triangle_set, [off for *_, off in settings], c0, r,
+                                        space.convex.vertices)
                 continue
             for P, Q in zip(body.piece_polytopes, body.pieces):
                 v = -float(P.slack(g_eff)[0])

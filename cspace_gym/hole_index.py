@@ -1,0 +1,141 @@
+"""A spatial index over the convex holes of a C-space (the shadows of Eq. CV6-Difference).
+
+A C-space with occlusion is a convex part minus thousands of convex holes. Testing every
+point against every hole costs ``points x holes x rows``. Here each hole's axis-aligned box
+(clipped to the convex part's box) is registered in the cells of a uniform grid over that box
+that it overlaps; a point looks up its cell, keeps the holes whose box contains it, and only
+those (point, hole) pairs are tested against the hole's halfspaces, padded to a common row
+count so that the test is one vectorised product per chunk of pairs. Everything is numpy:
+the grid is the finest (of :data:`RESOLUTIONS` cells along the longest axis) whose
+(cell, hole) registrations stay within :data:`MAX_REGISTRATIONS_PER_HOLE` per hole.
+
+Why not an R-tree: ``rtree`` (libspatialindex) 1.4's bulk point query ``intersection_v`` took
+48 us per point on 10^4 boxes here (4.8 s for 10^5 points), the grid lookup well under 1 us.
+The answer is identical to the plain loop over holes (tested); only the work is smaller.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from .polytope import Polytope
+from .types import BoolArray, FloatArray
+
+#: (point, hole) pairs tested per vectorised chunk (bounds the memory: pairs x rows x 3 floats).
+PAIR_CHUNK = 100_000
+#: Grid resolutions tried (cells along the longest axis of the box), finest first.
+RESOLUTIONS = (128, 64, 32, 16, 8, 4, 2, 1)
+#: A grid is accepted when its (cell, hole) registrations are at most this many per hole
+#: (plus 10^5).
+MAX_REGISTRATIONS_PER_HOLE = 64
+
+
+class SpannedPolytope(Polytope):
+    """A convex polytope in halfspace form that also keeps the points it is the hull of
+    (``points``, (k, 3) float), e.g. a shadow built from its corners: its box is known
+    without a qhull call."""
+
+    def __init__(self, A, b, points, *, normalize: bool = True):
+        super().__init__(A, b, normalize=normalize)
+        self.points: FloatArray = np.asarray(points, float).reshape(-1, 3)
+
+    def translate(self, t) -> "SpannedPolytope":
+        t = np.asarray(t, float)
+        return SpannedPolytope(self.A, self.b + self.A @ t, self.points + t, normalize=False)
+
+
+def _corners(hole: Polytope) -> FloatArray:
+    """Points whose hull is ``hole``: its spanning points, or its vertices (one qhull call,
+    cached on the polytope)."""
+    return hole.points if isinstance(hole, SpannedPolytope) else hole.vertices
+
+
+class HoleIndex:
+    """Uniform grid over the holes' boxes and their halfspaces padded to ``(h, rows, 3)``.
+
+    Arguments:
+        holes: the convex holes.
+        lo, hi: (3,) box of the convex part (a hole's box is clipped to it; a hole whose
+            clipped box is empty can never remove a point of the space and is dropped).
+    """
+
+    def __init__(self, holes: Sequence[Polytope], lo: FloatArray, hi: FloatArray):
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        self.n_holes = len(holes)
+        corners = [_corners(h) for h in holes]
+        nv = np.array([len(c) for c in corners], np.int64)
+        nonempty = np.flatnonzero(nv > 0)
+        mins = np.full((len(holes), 3), np.inf)
+        maxs = np.full((len(holes), 3), -np.inf)
+        if len(nonempty):
+            V = np.concatenate([corners[i] for i in nonempty])
+            at = np.concatenate([[0], np.cumsum(nv[nonempty])[:-1]])
+            mins[nonempty] = np.maximum(np.minimum.reduceat(V, at, axis=0), lo)
+            maxs[nonempty] = np.minimum(np.maximum.reduceat(V, at, axis=0), hi)
+        keep = np.flatnonzero(np.all(mins <= maxs, axis=1))
+        self.kept = keep
+        nr = np.array([len(holes[i].A) for i in keep], np.int64)
+        rows = int(nr.max()) if len(keep) else 1
+        A = np.zeros((len(keep), rows, 3))
+        b = np.full((len(keep), rows), np.inf)
+        if len(keep):
+            which = np.repeat(np.arange(len(keep)), nr)
+            row = np.arange(nr.sum()) - np.repeat(np.cumsum(nr) - nr, nr)
+            A[which, row] = np.concatenate([holes[i].A for i in keep])
+            b[which, row] = np.concatenate([holes[i].b for i in keep])
+        self.A, self.b = A, b
+        self.mins, self.maxs = mins[keep], maxs[keep]
+        self.lo, self.hi, span = lo, hi, np.maximum(hi - lo, 1e-9)
+        limit = MAX_REGISTRATIONS_PER_HOLE * len(keep) + 100_000
+        for res in RESOLUTIONS:
+            shape = np.maximum(1, np.ceil(res * span / span.max())).astype(np.int64)
+            c0, c1 = self._cells(self.mins, shape), self._cells(self.maxs, shape)
+            per = np.prod(c1 - c0 + 1, axis=1)
+            if per.sum() <= limit or res == RESOLUTIONS[-1]:
+                break
+        self.shape = shape
+        hole = np.repeat(np.arange(len(keep)), per)
+        local = np.arange(per.sum()) - np.repeat(np.cumsum(per) - per, per)
+        ext = np.repeat(c1 - c0 + 1, per, axis=0)
+        ijk = np.repeat(c0, per, axis=0) + np.stack([local % ext[:, 0], (local // ext[:, 0]) % ext[:, 1],
+                                                     local // (ext[:, 0] * ext[:, 1])], axis=1)
+        key = self._key(ijk)
+        order = np.argsort(key, kind="stable")
+        self.keys, self.holes_by_key = key[order], hole[order]
+        self.registrations = int(per.sum())
+
+    def _cells(self, x: FloatArray, shape: np.ndarray) -> np.ndarray:
+        span = np.maximum(self.hi - self.lo, 1e-9)
+        return np.clip(np.floor((x - self.lo) / span * shape).astype(np.int64), 0, shape - 1)
+
+    def _key(self, ijk: np.ndarray) -> np.ndarray:
+        return (ijk[:, 0] * self.shape[1] + ijk[:, 1]) * self.shape[2] + ijk[:, 2]
+
+    def pairs(self, points: FloatArray) -> tuple[np.ndarray, np.ndarray]:
+        """(point index, hole row) of every hole whose box contains the point."""
+        p = np.atleast_2d(np.asarray(points, float))
+        if len(self.keys) == 0 or len(p) == 0:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64)
+        key = self._key(self._cells(p, self.shape))
+        start = np.searchsorted(self.keys, key, "left")
+        count = np.searchsorted(self.keys, key, "right") - start
+        pi = np.repeat(np.arange(len(p)), count)
+        hj = self.holes_by_key[np.repeat(start, count) + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count,
+                                                                                              count)]
+        inbox = np.all((p[pi] >= self.mins[hj]) & (p[pi] <= self.maxs[hj]), axis=1)
+        return pi[inbox], hj[inbox]
+
+    def inside_any(self, points: FloatArray, shrink: float = 0.0) -> BoolArray:
+        """True where a point lies in some hole, each closed hole shrunk by ``shrink`` >= 0 mm
+        (its halfspace slack at the point is at least ``shrink``)."""
+        if not shrink >= 0:
+            raise ValueError(f"HoleIndex.inside_any: shrink must be >= 0 mm, got {shrink}")
+        p = np.atleast_2d(np.asarray(points, float))
+        out = np.zeros(len(p), bool)
+        pi, hj = self.pairs(p)
+        for s in range(0, len(pi), PAIR_CHUNK):
+            i, j = pi[s:s + PAIR_CHUNK], hj[s:s + PAIR_CHUNK]
+            slack = np.min(self.b[j] - np.einsum("krc,kc->kr", self.A[j], p[i]), axis=1)
+            out[i[slack >= shrink]] = True
+        return out
