@@ -19,13 +19,44 @@ def add_demo(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--n", type=int, default=1000, help="sampled viewpoints to verify (default: 1000)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--occlusion", choices=["exact", "paper"], default="exact")
+    _add_budget(p)
     p.set_defaults(func=run_demo_command)
 
 
+def _add_budget(p: argparse.ArgumentParser) -> None:
+    from .budget import DEFAULT_BUDGET
+
+    p.add_argument("--max-holes", type=int, default=DEFAULT_BUDGET.max_holes, metavar="N",
+                   help=f"budget: most convex occlusion holes per C-space (default {DEFAULT_BUDGET.max_holes}); "
+                        "a scene that would need more stops with a message")
+
+
+def _budget(args: argparse.Namespace):
+    from dataclasses import replace
+
+    from .budget import DEFAULT_BUDGET
+
+    return replace(DEFAULT_BUDGET, max_holes=args.max_holes)
+
+
+def _over_budget(cmd: str, exc: Exception) -> int:
+    print(f"cspace-gym {cmd}: budget exceeded: {exc}", file=sys.stderr)
+    return 2
+
+
 def run_demo_command(args: argparse.Namespace) -> int:
+    from .budget import BudgetExceeded
     from .demo import run_demo
 
-    run_demo(args.scene, args.out, n=args.n, seed=args.seed, occlusion=args.occlusion)
+    try:
+        budget = _budget(args)
+    except ValueError as exc:
+        print(f"cspace-gym demo: --max-holes: {exc}", file=sys.stderr)
+        return 2
+    try:
+        run_demo(args.scene, args.out, n=args.n, seed=args.seed, occlusion=args.occlusion, budget=budget)
+    except BudgetExceeded as exc:
+        return _over_budget("demo", exc)
     return 0
 
 
@@ -37,23 +68,30 @@ def add_sample(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--n", type=int, required=True, help="number of poses")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", required=True, metavar="OUT", help="output JSON file")
+    _add_budget(p)
     p.set_defaults(func=run_sample_command)
 
 
-def sample_scene(scene_name: str, features: list[str] | None, n: int, seed: int) -> tuple[dict, str | None]:
-    """Poses of the reference device frame drawn uniformly from the joint C-space."""
+def sample_scene(scene_name: str, features: list[str] | None, n: int, seed: int,
+                 budget=None) -> tuple[dict, str | None]:
+    """Poses of the reference device frame drawn uniformly from the joint C-space.
+    ``volume_mm3`` is exact or a seeded Monte Carlo estimate (``volume_method``, with its
+    standard error ``volume_se_mm3``); see :meth:`cspace_gym.cspace.CSpace.volume_estimate`."""
     from .integrate import integrate_scene
     from .scene import load_scene
 
     scene = load_scene(scene_name)
-    res = integrate_scene(scene, features, volumes=False)
+    res = integrate_scene(scene, features, volumes=False, budget=budget)
     ref = scene.sensor.reference
     out = {"scene": scene.name, "features": list(res.features), "frame": "world", "units": "mm",
-           "reference_device": ref, "volume_mm3": 0.0, "poses": []}
+           "reference_device": ref, "volume_mm3": 0.0, "volume_method": "exact", "volume_se_mm3": 0.0,
+           "holes": 0, "poses": []}
     if res.is_empty:
         return out, res.emptied_by
     space = res.space(ref)
-    out["volume_mm3"] = float(space.volume)
+    est = space.volume_estimate()
+    out.update(volume_mm3=float(est.value), volume_method=est.method, volume_se_mm3=float(est.se),
+               holes=len(space.holes))
     if out["volume_mm3"] <= 0:
         return {**out, "volume_mm3": 0.0}, res.steps[-1].constraint
     poses = space.sample_poses(n, np.random.default_rng(seed))
@@ -65,11 +103,22 @@ def run_sample_command(args: argparse.Namespace) -> int:
     if args.n < 0:
         print(f"cspace-gym sample: --n must be >= 0, got {args.n}", file=sys.stderr)
         return 2
-    out, emptied_by = sample_scene(args.scene, args.feature, args.n, args.seed)
+    from .budget import BudgetExceeded
+
+    try:
+        budget = _budget(args)
+    except ValueError as exc:
+        print(f"cspace-gym sample: --max-holes: {exc}", file=sys.stderr)
+        return 2
+    try:
+        out, emptied_by = sample_scene(args.scene, args.feature, args.n, args.seed, budget=budget)
+    except BudgetExceeded as exc:
+        return _over_budget("sample", exc)
     if emptied_by is not None:
         print(f"cspace-gym sample: the joint C-space of {', '.join(out['features'])} in scene {out['scene']!r} "
               f"is empty: emptied by {emptied_by}", file=sys.stderr)
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(out))
-    print(f"wrote {len(out['poses'])} poses (volume {out['volume_mm3']:.6g} mm^3) to {args.json}")
+    se = f" ± {out['volume_se_mm3']:.2g}, Monte Carlo" if out["volume_method"] == "monte_carlo" else ""
+    print(f"wrote {len(out['poses'])} poses (volume {out['volume_mm3']:.6g} mm^3{se}) to {args.json}")
     return 0

@@ -15,6 +15,12 @@ The extreme viewpoints are vertices of the joint space's mesh chosen by farthest
 sampling and moved 0.1 mm inwards along the mesh's vertex normal: on the boundary itself a
 line of sight grazes an occluder and ray casting is ill-posed (embree is "less concerned about
 precision").
+
+Many holes. A space with more holes than its budget's ``mesh_max_holes`` gets no mesh (the
+Boolean is not attempted, :mod:`cspace_gym.budget`): its STL is not written (the summary's
+``meshes_skipped`` says which and why), the GLB and PNG show 2 000 of its samples as points,
+and its extreme viewpoints are the farthest-point-spread samples instead of mesh vertices.
+Volumes are exact or Monte Carlo (``volume_method``, ``volume_se_mm3`` in the summary).
 """
 from __future__ import annotations
 
@@ -26,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .bodies import occluders_per_feature
+from .budget import Budget
 from .check import check_viewpoint, device_poses
 from .integrate import Integration, integrate_scene
 
@@ -36,13 +43,25 @@ def _progress(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
+#: Samples drawn for the picture of a space too big to mesh, and for its extreme viewpoints.
+CLOUD_SAMPLES = 2000
+
+
+def _meshable(space) -> bool:
+    return len(space.holes) <= space.budget.mesh_max_holes
+
+
 def extreme_viewpoints(space, k: int = 8) -> np.ndarray:
     """``k`` well-spread vertices of the space's boundary mesh (farthest-point sampling),
     each moved NUDGE_MM inwards along its vertex normal; vertices whose nudged point is not
-    inside (a sliver thinner than the nudge) are skipped."""
-    mesh = space.to_trimesh()
-    V = mesh.vertices - NUDGE_MM * mesh.vertex_normals
-    V = V[space.contains(V)]
+    inside (a sliver thinner than the nudge) are skipped. A space beyond its mesh budget:
+    ``k`` farthest-point-spread of CLOUD_SAMPLES seeded samples."""
+    if _meshable(space):
+        mesh = space.to_trimesh()
+        V = mesh.vertices - NUDGE_MM * mesh.vertex_normals
+        V = V[space.contains(V)]
+    else:
+        V = space.sample(CLOUD_SAMPLES, np.random.default_rng(0))
     if len(V) == 0:
         return V
     centre = V.mean(axis=0)
@@ -75,13 +94,32 @@ def frustum_mesh(frustum, T):
     return trimesh.convex.convex_hull(V)
 
 
-def write_outputs(out: Path, scene, res: Integration, viewpoint_pose: np.ndarray | None) -> list[str]:
+def _joint_geometry(space):
+    """The joint space for pictures: its mesh, or CLOUD_SAMPLES seeded samples as points."""
+    import trimesh
+
+    if _meshable(space):
+        jm = space.to_trimesh()
+        jm.visual.face_colors = [40, 90, 220, 120]
+        return jm
+    P = space.sample(CLOUD_SAMPLES, np.random.default_rng(0))
+    return trimesh.points.PointCloud(P, colors=[[40, 90, 220, 200]] * len(P))
+
+
+def write_outputs(out: Path, scene, res: Integration, viewpoint_pose: np.ndarray | None,
+                  skipped: dict | None = None) -> list[str]:
+    """Write STL/GLB/PNG; ``skipped`` (filled) names the steps whose STL was not written."""
     import trimesh
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
+    skipped = {} if skipped is None else skipped
     for step in res.steps:
         if step.space is not None and not step.empty:
+            if not _meshable(step.space):
+                skipped[f"{step.constraint}.stl"] = (f"{len(step.space.holes)} holes > mesh budget "
+                                                      f"{step.space.budget.mesh_max_holes}")
+                continue
             p = out / f"{step.constraint}.stl"
             step.space.export(str(p))
             written.append(p.name)
@@ -95,9 +133,7 @@ def write_outputs(out: Path, scene, res: Integration, viewpoint_pose: np.ndarray
         pts = f.surface_points
         sc.add_geometry(trimesh.points.PointCloud(pts, colors=[[20, 160, 20, 255]] * len(pts)), geom_name=f.name)
     if not res.is_empty:
-        jm = res.space().to_trimesh()
-        jm.visual.face_colors = [40, 90, 220, 120]
-        sc.add_geometry(jm, geom_name="joint_cspace")
+        sc.add_geometry(_joint_geometry(res.space()), geom_name="joint_cspace")
     if viewpoint_pose is not None:
         for name in scene.sensor.device_names:
             T = device_poses(scene.sensor, viewpoint_pose, None, name)[0]
@@ -128,9 +164,12 @@ def _picture(path: Path, scene, res: Integration, viewpoint_pose) -> None:
     ax.scatter(*pts.T, c="green", s=8)
     allp = [om.vertices]
     if not res.is_empty:
-        jm = res.space().to_trimesh()
-        ax.add_collection3d(Poly3DCollection(jm.vertices[jm.faces], facecolor=(0.15, 0.35, 0.85, 0.25),
-                                             edgecolor=(0.1, 0.2, 0.6, 0.1), linewidth=0.2))
+        jm = _joint_geometry(res.space())
+        if hasattr(jm, "faces"):
+            ax.add_collection3d(Poly3DCollection(jm.vertices[jm.faces], facecolor=(0.15, 0.35, 0.85, 0.25),
+                                                 edgecolor=(0.1, 0.2, 0.6, 0.1), linewidth=0.2))
+        else:
+            ax.scatter(*jm.vertices.T, c=[(0.15, 0.35, 0.85)], s=1, alpha=0.3)
         allp.append(jm.vertices)
     if viewpoint_pose is not None:
         T = viewpoint_pose[0]
@@ -154,7 +193,7 @@ def _picture(path: Path, scene, res: Integration, viewpoint_pose) -> None:
 
 
 def run_demo(scene_name: str = "academic", out: str | Path = "out/demo", n: int = 1000, seed: int = 0,
-             occlusion: str = "exact") -> dict:
+             occlusion: str = "exact", budget: Budget | None = None) -> dict:
     """Run the demo; returns the summary written to ``summary.json``."""
     from .scene import load_scene
 
@@ -164,11 +203,16 @@ def run_demo(scene_name: str = "academic", out: str | Path = "out/demo", n: int 
     scene = load_scene(scene_name)
     _progress(f"[demo] computing the joint C-spaces ({len(scene.sensor.devices)} devices, "
               f"{len(scene.features)} features, {len(scene.occluders)} occluders) ...")
-    res = integrate_scene(scene, occlusion=occlusion)
+    res = integrate_scene(scene, occlusion=occlusion, budget=budget)
     print(f"scene {scene.name}: features {', '.join(res.features)}; devices {', '.join(scene.sensor.device_names)}; "
           f"positioning frame {res.frame}")
     print(res.table())
     summary = {"scene": scene.name, "integration": res.to_dict(), "outputs": []}
+    est = res.volume_estimate
+    summary.update(volume_mm3=0.0 if est is None else est.value,
+                   volume_method="exact" if est is None else est.method,
+                   volume_se_mm3=0.0 if est is None else est.se,
+                   holes=0 if res.is_empty else len(res.space().holes))
     feats = list(scene.features)
     err = scene.sensor.kinematic_error
     pose = None
@@ -191,7 +235,9 @@ def run_demo(scene_name: str = "academic", out: str | Path = "out/demo", n: int 
     else:
         print(f"the joint C-space is empty: emptied by {res.emptied_by}")
     _progress(f"[demo] writing outputs to {out} ...")
-    summary["outputs"] = write_outputs(out, scene, res, pose)
+    skipped: dict = {}
+    summary["outputs"] = write_outputs(out, scene, res, pose, skipped)
+    summary["meshes_skipped"] = skipped
     summary["seconds_total"] = time.perf_counter() - t0
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(f"wrote {', '.join(summary['outputs'])}, summary.json to {out}")

@@ -23,17 +23,19 @@ that emptied it and later steps are not computed.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
 
 from .bodies import Body, occluders_per_feature
+from .budget import DEFAULT_BUDGET, Budget, BudgetExceeded
 from .cspace import CSpace
 from .feature import Feature
 from .orientation import OrientationRange
 from .sensor import Sensor
 from .spaces.occlusion import occlusion_holes
+from .spaces.occlusion_budget import estimate_holes
 from .spaces.orientation_space import certification_tightening
 from .spaces.viewing import device_space
 from .transforms import incidence_angle, invert
@@ -50,6 +52,8 @@ class Step:
     volume_mm3: float | None
     empty: bool
     space: CSpace | None = field(default=None, repr=False)
+    volume_method: str | None = None
+    volume_se_mm3: float | None = None
 
 
 @dataclass
@@ -82,29 +86,42 @@ class Integration:
     def volume(self) -> float:
         return 0.0 if self.is_empty else self.space().volume
 
+    @property
+    def volume_estimate(self):
+        """The joint space's :class:`~cspace_gym.budget.VolumeEstimate` (None when empty)."""
+        return None if self.is_empty else self.space().volume_estimate()
+
     def table(self) -> str:
-        lines = [f"{'step':5s} {'constraint':52s} {'time ms':>9s} {'volume mm^3':>14s}"]
+        lines = [f"{'step':5s} {'constraint':52s} {'time ms':>9s} {'volume mm^3':>14s}  {'method (± s.e.)'}"]
         for s in self.steps:
             vol = "empty" if s.empty else ("-" if s.volume_mm3 is None else f"{s.volume_mm3:14.4g}")
-            lines.append(f"{s.constraint:5s} {s.description:52s} {s.seconds * 1e3:9.2f} {vol:>14s}")
+            how = ""
+            if s.volume_method == "monte_carlo":
+                how = f"  Monte Carlo ± {s.volume_se_mm3:.2g}"
+            lines.append(f"{s.constraint:5s} {s.description:52s} {s.seconds * 1e3:9.2f} {vol:>14s}{how}")
         lines.append(f"{'':5s} {'total':52s} {self.seconds * 1e3:9.2f}")
         if self.is_empty:
             lines.append(f"joint space is EMPTY: emptied by {self.emptied_by}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
+        est = self.volume_estimate
         return {"features": list(self.features), "frame": self.frame, "empty": self.is_empty,
                 "emptied_by": self.emptied_by, "seconds": self.seconds,
-                "volume_mm3": self.volume,
+                "volume_mm3": 0.0 if est is None else est.value,
+                "volume_method": "exact" if est is None else est.method,
+                "volume_se_mm3": 0.0 if est is None else est.se,
                 "steps": [{"constraint": s.constraint, "description": s.description, "seconds": s.seconds,
-                           "volume_mm3": s.volume_mm3, "empty": s.empty} for s in self.steps]}
+                           "volume_mm3": s.volume_mm3, "empty": s.empty, "volume_method": s.volume_method,
+                           "volume_se_mm3": s.volume_se_mm3} for s in self.steps]}
 
 
 def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike, *,
               bodies: Sequence[Body] = (), robot=None, frame: str | None = None,
               devices: Sequence[str] | None = None, kinematic_error: ArrayLike | None | bool = True,
               occlusion: str | None = "exact", ray_step_deg: float = 0.5, surface_tolerance: float = 0.5,
-              certify: tuple[OrientationRange, float] | None = None, volumes: bool = True) -> Integration:
+              certify: tuple[OrientationRange, float] | None = None, volumes: bool = True,
+              budget: Budget | None = None) -> Integration:
     """Joint C-space of ``features`` for every device, positioning frame ``frame``.
 
     Arguments:
@@ -120,11 +137,19 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
         occlusion: ``"exact"``, ``"paper"`` or None (no C6).
         certify: ``(OrientationRange, step)`` when ``rotations`` is the grid of that range: the
             space is tightened to hold for every orientation of the range.
-        volumes: compute each step's volume for the breakdown (outside the timings).
+        volumes: compute each step's volume for the breakdown (outside the timings): exact, or
+            a Monte Carlo estimate with its standard error above the budget's hole limit.
+        budget: the :class:`~cspace_gym.budget.Budget` (default
+            :data:`~cspace_gym.budget.DEFAULT_BUDGET`); the spaces carry it. C6 raises
+            :class:`~cspace_gym.budget.BudgetExceeded` before building its holes when their
+            estimate passes ``budget.max_holes``.
     """
     feats = list(features)
     if not feats:
         raise ValueError("integrate: at least one feature is required")
+    budget = DEFAULT_BUDGET if budget is None else budget
+    if not isinstance(budget, Budget):
+        raise ValueError(f"integrate: budget must be a cspace_gym.budget.Budget, got {type(budget).__name__}")
     R = np.asarray(rotations, float).reshape(-1, 3, 3)
     devs = sensor.device_names if devices is None else list(devices)
     ref = sensor.reference
@@ -173,6 +198,13 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
         n_bodies = len({b.name for bs in per_feature.values() for b in bs})
         if occlusion and n_bodies:
             def occlude(cur: CSpace) -> CSpace:
+                if occlusion == "exact":
+                    est = [estimate_holes(cur, sensor, [f], per_feature[f.name], devices=devs,
+                                          surface_tolerance=surface_tolerance) for f in feats]
+                    count = sum(e.count for e in est)
+                    if count > budget.max_holes:
+                        raise BudgetExceeded("C6 occlusion", "convex holes", count, budget.max_holes,
+                                             "; ".join(f"{f.name}: {e.how}" for f, e in zip(feats, est)))
                 holes = []
                 for f in feats:
                     holes += occlusion_holes(cur, sensor, [f], per_feature[f.name], devices=devs, method=occlusion,
@@ -184,16 +216,19 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
         for name, desc, fn in plan:
             t = time.perf_counter()
             nxt = fn(cur)
+            if nxt is not None and nxt.budget is not budget:
+                nxt = replace(nxt, budget=budget)
             empty = nxt is None or nxt.convex.is_empty
             dt = time.perf_counter() - t
             total += dt
             vol = None
             if not empty and not nxt.is_convex and not _has_sample(nxt):
-                vol = nxt.volume  # no candidate survived: a mesh Boolean decides (outside the timing)
-                empty = vol <= 0.0
+                vol = nxt.volume_estimate()  # no candidate survived: the volume decides (outside the timing)
+                empty = vol.value <= 0.0
             if not empty and record and volumes and vol is None:
-                vol = nxt.volume
-            steps.append(Step(name, desc, dt, vol, empty, None if empty else nxt))
+                vol = nxt.volume_estimate()
+            steps.append(Step(name, desc, dt, None if vol is None else vol.value, empty, None if empty else nxt,
+                              None if vol is None else vol.method, None if vol is None else vol.se))
             if empty:
                 return None, steps, name, total
             cur = nxt
@@ -246,7 +281,7 @@ def _incidence_ok(sensor: Sensor, devs: Sequence[str], feats: Sequence[Feature],
 
 def integrate_scene(scene, features: Sequence[str] | None = None, *, occlusion: str | None = "exact",
                     workspace: bool = True, frame: str | None = None, volumes: bool = True,
-                    ray_step_deg: float = 0.5) -> Integration:
+                    ray_step_deg: float = 0.5, budget: Budget | None = None) -> Integration:
     """:func:`integrate` for a :class:`~cspace_gym.scene.Scene`: its sensor, the named features
     (default all), the scene's orientation (a certified range when it gives one), the object
     body and the occluders for C6, and the robot workspace for C8."""
@@ -257,4 +292,4 @@ def integrate_scene(scene, features: Sequence[str] | None = None, *, occlusion: 
     bodies = [scene.object_body, *scene.occluders] if scene.object_body is not None else list(scene.occluders)
     return integrate(scene.sensor, feats, scene.rotations(), bodies=bodies,
                      robot=scene.robot if workspace else None, frame=frame, occlusion=occlusion,
-                     ray_step_deg=ray_step_deg, certify=certify, volumes=volumes)
+                     ray_step_deg=ray_step_deg, certify=certify, volumes=volumes, budget=budget)

@@ -12,7 +12,8 @@ and an edge, and the far cap; T is chosen as in :mod:`cspace_gym.spaces.occlusio
 every shadow point inside the bounding ball of the device-origin region has ``t <= T``.
 
 View-cone culling (vectorised over all triangles): a triangle is kept only when (1) it faces
-g, (2) the cone from g through its bounding sphere can meet the ball of device origins, (3)
+g, (2) the ball of device origins reaches beyond its plane and the cone from g through its
+bounding sphere can meet that ball, (3)
 the ball is not entirely outside one of its shadow's facets and (4) no shadow facet has every
 vertex of the region (the C-space before C6, moved to the device) outside it. Tests (3)-(4)
 are a partial separating-axis test: they drop only shadows that miss the region, so the holes
@@ -71,20 +72,22 @@ class TriangleSet:
         return TriangleSet(self.tri[idx], self.normals[idx], self.offset[idx], self.centre[idx], self.radius[idx])
 
 
-def _cone_meets(g: FloatArray, ts: TriangleSet, centre: FloatArray, radius: float) -> np.ndarray:
-    """Mask of triangles whose cone from g (through the triangle's bounding sphere, beyond
-    it) can meet the ball (centre, radius)."""
+def meets_ball(g: FloatArray, ts: TriangleSet, centre: FloatArray, radius: float) -> np.ndarray:
+    """Mask of triangles whose shadow from g can meet the ball (centre, radius): the ball
+    reaches beyond the triangle's plane (the shadow's side) and the cone from g through the
+    triangle's bounding sphere, beyond it, meets the ball."""
+    beyond = ts.normals @ centre - ts.offset <= radius
     u = centre - g
     D = float(np.linalg.norm(u))
     if D <= radius:
-        return np.ones(len(ts.tri), bool)
+        return beyond
     e = ts.centre - g
     E = np.linalg.norm(e, axis=1)
     Es = np.maximum(E, 1e-300)
     ang = np.arccos(np.clip((e @ u) / (D * Es), -1, 1))
-    return (E <= ts.radius) | ((E - ts.radius <= D + radius) &
-                               (ang <= np.arcsin(min(1.0, radius / D)) + np.arcsin(np.minimum(1.0, ts.radius / Es))
-                                + 1e-9))
+    return beyond & ((E <= ts.radius) | ((E - ts.radius <= D + radius) &
+                                         (ang <= np.arcsin(min(1.0, radius / D))
+                                          + np.arcsin(np.minimum(1.0, ts.radius / Es)) + 1e-9)))
 
 
 def facing(g: FloatArray, ts: TriangleSet) -> tuple[np.ndarray, FloatArray]:
@@ -101,7 +104,7 @@ def culled_triangles(g: FloatArray, ts: TriangleSet, dist: FloatArray, centre: F
     the device-origin region: its vertices ``region`` ((k, 3) float) inside the ball
     (``centre``, ``radius``). Returns the kept indices into ``ts`` and, per kept triangle,
     its shadow's (5, 3) rows, (5,) offsets and its reach T (see the module doc)."""
-    keep = np.flatnonzero(_cone_meets(g, ts, centre, radius))
+    keep = np.flatnonzero(meets_ball(g, ts, centre, radius))
     if len(keep) == 0:
         return keep, np.zeros((0, 5, 3)), np.zeros((0, 5)), np.zeros(0)
     D = float(np.linalg.norm(centre - g))
@@ -149,7 +152,7 @@ def triangle_holes(g: FloatArray, triangles: TriangleSet, offsets: Sequence[Floa
     # one cone test against the ball around every offset's ball, then per offset on the rest
     mid = (offs.min(axis=0) + offs.max(axis=0)) / 2
     spread = float(np.max(np.linalg.norm(offs - mid, axis=1)))
-    near = np.flatnonzero(_cone_meets(g, ts, centre + mid, radius + spread))
+    near = np.flatnonzero(meets_ball(g, ts, centre + mid, radius + spread))
     ts, dist = ts.subset(near), dist[near]
     holes = []
     for off in offs:
