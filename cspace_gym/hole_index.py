@@ -2,12 +2,15 @@
 
 A C-space with occlusion is a convex part minus thousands of convex holes. Testing every
 point against every hole costs ``points x holes x rows``. Here each hole's axis-aligned box
-(clipped to the convex part's box) is registered in the cells of a uniform grid over that box
-that it overlaps; a point looks up its cell, keeps the holes whose box contains it, and only
-those (point, hole) pairs are tested against the hole's halfspaces, padded to a common row
-count so that the test is one vectorised product per chunk of pairs. Everything is numpy:
-the grid is the finest (of :data:`RESOLUTIONS` cells along the longest axis) whose
-(cell, hole) registrations stay within :data:`MAX_REGISTRATIONS_PER_HOLE` per hole.
+(clipped to the convex part's box) is registered in the cells of a grid over that box that
+the hole itself touches: first the cells of a :data:`COARSE` grid that its box overlaps,
+then, level by level, the eight children of each registered cell that are not entirely
+outside one of the hole's halfspaces, down to :data:`FINEST` cells per axis or until the
+registrations would pass :data:`MAX_REGISTRATIONS_PER_HOLE` per hole (an octree built
+breadth-first, all numpy). A long slanted shadow thus registers the cells along it, not its
+whole bounding box. A point looks up its cell, keeps the holes whose box contains it, and
+only those (point, hole) pairs are tested against the hole's halfspaces, padded to a common
+row count so that the test is one vectorised product per chunk of pairs.
 
 Why not an R-tree: ``rtree`` (libspatialindex) 1.4's bulk point query ``intersection_v`` took
 48 us per point on 10^4 boxes here (4.8 s for 10^5 points), the grid lookup well under 1 us.
@@ -24,11 +27,11 @@ from .types import BoolArray, FloatArray
 
 #: (point, hole) pairs tested per vectorised chunk (bounds the memory: pairs x rows x 3 floats).
 PAIR_CHUNK = 100_000
-#: Grid resolutions tried (cells along the longest axis of the box), finest first.
-RESOLUTIONS = (128, 64, 32, 16, 8, 4, 2, 1)
-#: A grid is accepted when its (cell, hole) registrations are at most this many per hole
-#: (plus 10^5).
+#: Cells per axis of the first grid and of the finest one (powers of two).
+COARSE, FINEST = 8, 128
+#: Refinement stops before the (cell, hole) registrations pass this many per hole (plus 10^5).
 MAX_REGISTRATIONS_PER_HOLE = 64
+_CHILDREN = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], np.int64)
 
 
 class SpannedPolytope(Polytope):
@@ -52,7 +55,7 @@ def _corners(hole: Polytope) -> FloatArray:
 
 
 class HoleIndex:
-    """Uniform grid over the holes' boxes and their halfspaces padded to ``(h, rows, 3)``.
+    """Grid of the cells each hole touches, and the holes' halfspaces padded to ``(h, rows, 3)``.
 
     Arguments:
         holes: the convex holes.
@@ -88,43 +91,83 @@ class HoleIndex:
         self.mins, self.maxs = mins[keep], maxs[keep]
         self.lo, self.hi, span = lo, hi, np.maximum(hi - lo, 1e-9)
         limit = MAX_REGISTRATIONS_PER_HOLE * len(keep) + 100_000
-        for res in RESOLUTIONS:
-            shape = np.maximum(1, np.ceil(res * span / span.max())).astype(np.int64)
-            c0, c1 = self._cells(self.mins, shape), self._cells(self.maxs, shape)
-            per = np.prod(c1 - c0 + 1, axis=1)
-            if per.sum() <= limit or res == RESOLUTIONS[-1]:
-                break
-        self.shape = shape
+        # level 0: every cell of a coarse grid that the hole's box overlaps
+        shape = np.full(3, COARSE, np.int64)
+        c0, c1 = self._cells(self.mins, shape), self._cells(self.maxs, shape)
+        per = np.prod(c1 - c0 + 1, axis=1)
         hole = np.repeat(np.arange(len(keep)), per)
         local = np.arange(per.sum()) - np.repeat(np.cumsum(per) - per, per)
         ext = np.repeat(c1 - c0 + 1, per, axis=0)
         ijk = np.repeat(c0, per, axis=0) + np.stack([local % ext[:, 0], (local // ext[:, 0]) % ext[:, 1],
                                                      local // (ext[:, 0] * ext[:, 1])], axis=1)
-        key = self._key(ijk)
-        order = np.argsort(key, kind="stable")
-        self.keys, self.holes_by_key = key[order], hole[order]
-        self.registrations = int(per.sum())
+        ijk, hole = self._touching(ijk, hole, shape)
+        # refine: a pair whose hole spans more than two cells on some axis is split into the
+        # child cells that still touch the hole; the others settle at this level
+        self.levels = []                     # (shape, sorted keys, holes by key)
+        while True:
+            size = (self.hi - self.lo) / shape
+            big = np.any(self.maxs[hole] - self.mins[hole] > 2 * size, axis=1)
+            if shape[0] >= FINEST or not big.any():
+                big[:] = False
+            else:
+                kids = (ijk[big][:, None, :] * 2 + _CHILDREN[None]).reshape(-1, 3)
+                kid_hole = np.repeat(hole[big], 8)
+                kids, kid_hole = self._touching(kids, kid_hole, shape * 2)
+                if len(kids) + (~big).sum() + self._registered() > limit:
+                    big[:] = False
+            self._settle(shape, ijk[~big], hole[~big])
+            if not big.any():
+                break
+            ijk, hole, shape = kids, kid_hole, shape * 2
+        self.registrations = self._registered()
+
+    def _registered(self) -> int:
+        return int(sum(len(k) for _, k, _ in self.levels))
+
+    def _settle(self, shape, ijk, hole) -> None:
+        if len(ijk):
+            key = self._key(ijk, shape)
+            order = np.argsort(key)
+            self.levels.append((shape, key[order], hole[order]))
+
+    def _touching(self, ijk: np.ndarray, hole: np.ndarray, shape: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The (cell, hole) pairs whose cell meets the hole's box and, for a hole more than
+        two cells long on some axis, is not entirely outside one of its halfspaces (a cell
+        box is outside ``a . x <= b`` when ``a . centre - |a| . half > b``)."""
+        size = (self.hi - self.lo) / shape
+        c = self.lo + (ijk + 0.5) * size
+        keep = np.all((c + size / 2 >= self.mins[hole]) & (c - size / 2 <= self.maxs[hole]), axis=1)
+        big = np.flatnonzero(keep & np.any(self.maxs[hole] - self.mins[hole] > 2 * size, axis=1))
+        for s in range(0, len(big), PAIR_CHUNK):
+            k = big[s:s + PAIR_CHUNK]
+            A = self.A[hole[k]]
+            reach = np.einsum("krc,kc->kr", A, c[k]) - np.abs(A) @ (size / 2)
+            keep[k] = np.all(reach <= self.b[hole[k]] + 1e-9, axis=1)
+        return ijk[keep], hole[keep]
 
     def _cells(self, x: FloatArray, shape: np.ndarray) -> np.ndarray:
         span = np.maximum(self.hi - self.lo, 1e-9)
         return np.clip(np.floor((x - self.lo) / span * shape).astype(np.int64), 0, shape - 1)
 
-    def _key(self, ijk: np.ndarray) -> np.ndarray:
-        return (ijk[:, 0] * self.shape[1] + ijk[:, 1]) * self.shape[2] + ijk[:, 2]
+    @staticmethod
+    def _key(ijk: np.ndarray, shape: np.ndarray) -> np.ndarray:
+        return (ijk[:, 0] * shape[1] + ijk[:, 1]) * shape[2] + ijk[:, 2]
 
     def pairs(self, points: FloatArray) -> tuple[np.ndarray, np.ndarray]:
-        """(point index, hole row) of every hole whose box contains the point."""
+        """(point index, hole row) of every hole whose box contains the point and that is
+        registered in the point's cell (one lookup per refinement level)."""
         p = np.atleast_2d(np.asarray(points, float))
-        if len(self.keys) == 0 or len(p) == 0:
-            return np.zeros(0, np.int64), np.zeros(0, np.int64)
-        key = self._key(self._cells(p, self.shape))
-        start = np.searchsorted(self.keys, key, "left")
-        count = np.searchsorted(self.keys, key, "right") - start
-        pi = np.repeat(np.arange(len(p)), count)
-        hj = self.holes_by_key[np.repeat(start, count) + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count,
-                                                                                              count)]
-        inbox = np.all((p[pi] >= self.mins[hj]) & (p[pi] <= self.maxs[hj]), axis=1)
-        return pi[inbox], hj[inbox]
+        out_i, out_j = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+        for shape, keys, holes in self.levels:
+            key = self._key(self._cells(p, shape), shape)
+            start = np.searchsorted(keys, key, "left")
+            count = np.searchsorted(keys, key, "right") - start
+            pi = np.repeat(np.arange(len(p)), count)
+            hj = holes[np.repeat(start, count) + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)]
+            inbox = np.all((p[pi] >= self.mins[hj]) & (p[pi] <= self.maxs[hj]), axis=1)
+            out_i.append(pi[inbox])
+            out_j.append(hj[inbox])
+        return np.concatenate(out_i), np.concatenate(out_j)
 
     def inside_any(self, points: FloatArray, shrink: float = 0.0) -> BoolArray:
         """True where a point lies in some hole, each closed hole shrunk by ``shrink`` >= 0 mm
