@@ -34,6 +34,14 @@ class Projection(NamedTuple):
     far_mm: float
 
 
+class VisualShape(NamedTuple):
+    """One visual shape of a body (see :meth:`Simulator.visual_shapes`), mm."""
+    link: str
+    kind: str
+    size_mm: tuple
+    pose_mm: np.ndarray
+
+
 def projection_from_frustum(left_mm, right_mm, top_mm, bottom_mm, near_mm, far_mm) -> Projection:
     """Off-axis projection from a window on the near plane, in OpenCV camera coordinates.
 
@@ -249,8 +257,9 @@ class Simulator:
         """Name of the body with pybullet id ``uid`` (None for background / unknown)."""
         return self._names.get(int(uid))
 
-    def link_names(self, name: str) -> list:
-        return list(self._links[name])
+    def link_names(self, name: str, with_collision: bool = False) -> list:
+        """Link names of a body (``with_collision``: only those with a collision shape)."""
+        return list(self._collision_links[name] if with_collision else self._links[name])
 
     # ------------------------------------------------------------------ state
     def set_joint_angles(self, name: str, q_deg) -> None:
@@ -262,6 +271,11 @@ class Simulator:
         uid = self._bodies[name]
         for j, val in zip(joints, np.radians(q)):
             self._p.resetJointState(uid, j, float(val))
+
+    def set_body_pose(self, name: str, pose_mm) -> None:
+        """Move a body's base to ``pose_mm`` (4x4, mm); exact, no dynamics is stepped."""
+        pos, quat = pose_to_pos_quat(pose_mm)
+        self._p.resetBasePositionAndOrientation(self._bodies[name], pos, quat)
 
     def joint_angles(self, name: str) -> np.ndarray:
         uid = self._bodies[name]
@@ -275,6 +289,28 @@ class Simulator:
             return pos_quat_to_pose(pos, quat) @ np.linalg.inv(self._base_inertial[name])
         state = self._p.getLinkState(uid, link, computeForwardKinematics=True)
         return pos_quat_to_pose(state[4], state[5])
+
+    def visual_shapes(self, name: str) -> list:
+        """The rendered geometry of a body at its current placement, one :class:`VisualShape`
+        per visual shape: ``kind`` "box" (``size_mm`` = full extents x, y, z), "cylinder" /
+        "capsule" (length, radius; axis = the shape frame's z), "sphere" (radius,), "mesh"
+        (no size: the vertices are not kept by pybullet; a cell's meshes come from its
+        scene) or "plane"; ``pose_mm`` the 4x4 world pose of the shape frame. For geometry
+        checks independent of the renderer (e.g. ray casting the same cell with trimesh)."""
+        uid = self._bodies[name]
+        links = {i: n for n, i in self._links[name].items()}
+        kinds = {pybullet.GEOM_BOX: "box", pybullet.GEOM_CYLINDER: "cylinder",
+                 pybullet.GEOM_CAPSULE: "capsule", pybullet.GEOM_SPHERE: "sphere",
+                 pybullet.GEOM_MESH: "mesh", pybullet.GEOM_PLANE: "plane"}
+        out = []
+        for v in self._p.getVisualShapeData(uid):
+            link, geom, dims, pos, quat = v[1], v[2], v[3], v[5], v[6]
+            kind = kinds.get(geom, str(geom))
+            size = {"box": dims[:3], "cylinder": dims[:2], "capsule": dims[:2],
+                    "sphere": dims[:1]}.get(kind, ())
+            pose = self.link_pose(name, links[link]) @ pos_quat_to_pose(pos, quat)
+            out.append(VisualShape(links[link], kind, tuple(float(d) / MM for d in size), pose))
+        return out
 
     # ------------------------------------------------------------------ collision
     def closest_points_distance(self, body_a: str, body_b: str, max_distance_mm: float,
@@ -353,7 +389,7 @@ class Simulator:
     # ------------------------------------------------------------------ rendering
     def render(self, camera_pose_mm, projection: Projection, width: int, height: int,
                link_segmentation: bool = False):
-        """Render with TinyRenderer (shadow=0 passed explicitly, see pitfalls.md).
+        """Render with TinyRenderer (shadow=0 passed explicitly, see docs/pybullet_notes.md).
 
         Args:
             camera_pose_mm: 4x4 pose of the camera in the world (mm), OpenCV-like axes: +z is
@@ -372,7 +408,7 @@ class Simulator:
             Row 0 is the top of the image.
 
         Keep the camera origin off robot link frames: TinyRenderer can hang there
-        (bullet3 #2297, pitfalls.md).
+        (bullet3 #2297, docs/pybullet_notes.md).
         """
         flags = pybullet.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX if link_segmentation else 0
         _, _, rgba, depth, seg = self._p.getCameraImage(
