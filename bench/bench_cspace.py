@@ -55,23 +55,30 @@ def certified_shares(f1, steps=(2.5, 5.0), repeat: int = 3) -> list[dict]:
     return out
 
 
+RANGED = [("comet", None, ([-5.0, 10.0, -5.0], [5.0, 20.0, 5.0])),
+          ("inspection", ("pa1", "t1"), ([-3.0, -3.0, -3.0], [3.0, 3.0, 3.0]))]
+
+
 def ranged_occlusion(step: float = 2.5) -> list[dict]:
-    """The comet scene (camera + projector, kappa1, the object plate) with the range alpha_z
-    +-5, beta_y 10..20, gamma_x +-5 deg instead of its single orientation: holes left by C6,
-    C6 seconds and the integration's total, lens and TCP frames (no workspace)."""
+    """Built-in scenes with a certified range instead of their single orientation (``RANGED``:
+    scene, features (None: all), Euler box): holes left by C6, C6 seconds and the integration's
+    total, lens and TCP frames (no workspace)."""
     from cspace_gym.integrate import integrate
     from cspace_gym.scene import load_scene
 
-    sc = load_scene("comet")
-    box = OrientationRange(np.array([-5.0, 10.0, -5.0]), np.array([5.0, 20.0, 5.0]))
-    R = world_rotations(sc.frame_rotation(), box.grid(step))
     out = []
-    for frame in (None, "tcp"):
-        res = integrate(sc.sensor, sc.features, R, bodies=[sc.object_body, *sc.occluders], frame=frame,
-                        certify=(box, step), volumes=False)
-        c6 = next(st for st in res.steps if st.constraint == "C6")
-        out.append({"frame": frame or "lens", "orientations": len(R), "holes": len(res.space().holes),
-                    "c6_s": c6.seconds, "total_s": res.seconds})
+    for name, feats, (lo, hi) in RANGED:
+        sc = load_scene(name)
+        box = OrientationRange(np.array(lo), np.array(hi))
+        R = world_rotations(sc.frame_rotation(), box.grid(step))
+        features = sc.features if feats is None else [sc.feature(f) for f in feats]
+        for frame in (None, "tcp"):
+            res = integrate(sc.sensor, features, R, bodies=[sc.object_body, *sc.occluders], frame=frame,
+                            certify=(box, step), volumes=False)
+            c6 = next(st for st in res.steps if st.constraint == "C6")
+            out.append({"scene": name, "features": [f.name for f in features], "box": (lo, hi),
+                        "frame": frame or "lens", "orientations": len(R), "holes": len(res.space().holes),
+                        "c6_s": c6.seconds, "total_s": res.seconds})
     return out
 
 
@@ -134,10 +141,11 @@ def main(argv=None) -> dict:
               f"{r['seconds'] / ref:6.2f} {r['certified_of_robust']:11.1%} {r['certified_of_c3']:8.1%} "
               f"{r['robust_of_c3']:9.1%} {r['grid_of_c3']:8.1%} {r['first_order_of_c3']:12.1%}")
     ranged = ranged_occlusion()
-    print("comet scene with a range (alpha_z +-5, beta_y 10..20, gamma_x +-5 deg, step 2.5): C6 holes")
+    print("built-in scenes with a certified range (step 2.5 deg): C6 holes and seconds")
     for r in ranged:
-        print(f"  {r['frame']:5s} {r['orientations']} orientations: {r['holes']} holes, C6 {r['c6_s']:.3f} s "
-              f"({r['c6_s'] / ref:.3f} x ref), integration {r['total_s']:.3f} s")
+        print(f"  {r['scene']:10s} {','.join(r['features']):8s} box {r['box'][0]}..{r['box'][1]} {r['frame']:5s} "
+              f"{r['orientations']} nodes: {r['holes']} holes, C6 {r['c6_s']:.3f} s ({r['c6_s'] / ref:.3f} x ref), "
+              f"integration {r['total_s']:.3f} s")
     return {"reference_s": ref, "rows": rows, "ratios": ratios, "certified": shares, "ranged": ranged}
 
 
