@@ -23,7 +23,7 @@ that emptied it and later steps are not computed.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -221,9 +221,11 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
 
 def _has_sample(space: CSpace, n: int = 4096) -> bool:
     """Cheap non-emptiness witness for a space with holes or regions: one of ``n`` seeded
-    candidates from the convex part is inside (a fixed seed keeps the result deterministic)."""
+    candidates from the convex part is inside (a fixed seed keeps the result deterministic).
+    The candidates are tested against the convex part's facets only (sampling computed them):
+    a certified range's convex part has 10^4 rows, most of them redundant."""
     cand = space.convex.sample(n, np.random.default_rng(0))
-    return bool(space.contains(cand).any())
+    return bool(replace(space, convex=space.convex.reduced()).contains(cand).any())
 
 
 def _incidence_note(sensor: Sensor, devs: Sequence[str]) -> str:
