@@ -118,8 +118,10 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
         devices: imaging devices that must see every feature (default all).
         kinematic_error: True uses the sensor's error box, None/False none, or an explicit box.
         occlusion: ``"exact"``, ``"paper"`` or None (no C6).
-        certify: ``(OrientationRange, step)`` when ``rotations`` is the grid of that range: the
-            space is tightened to hold for every orientation of the range.
+        certify: ``(OrientationRange, step)`` when ``rotations`` is the grid of that range (in
+            grid order, relative to one frame; checked, :class:`~cspace_gym.orientation.RangeGrid`):
+            the space is tightened to hold for every orientation of the range and the occlusion
+            holes are swept over it (:func:`~cspace_gym.spaces.occlusion.occlusion_holes`).
         volumes: compute each step's volume for the breakdown (outside the timings).
     """
     feats = list(features)
