@@ -135,8 +135,10 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
         devices: imaging devices that must see every feature (default all).
         kinematic_error: True uses the sensor's error box, None/False none, or an explicit box.
         occlusion: ``"exact"``, ``"paper"`` or None (no C6).
-        certify: ``(OrientationRange, step)`` when ``rotations`` is the grid of that range: the
-            space is tightened to hold for every orientation of the range.
+        certify: ``(OrientationRange, step)`` when ``rotations`` is the grid of that range (in
+            grid order, relative to one frame; checked, :class:`~cspace_gym.orientation.RangeGrid`):
+            the space is tightened to hold for every orientation of the range and the occlusion
+            holes are swept over it (:func:`~cspace_gym.spaces.occlusion.occlusion_holes`).
         volumes: compute each step's volume for the breakdown (outside the timings): exact, or
             a Monte Carlo estimate with its standard error above the budget's hole limit.
         budget: the :class:`~cspace_gym.budget.Budget` (default
@@ -256,9 +258,11 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
 
 def _has_sample(space: CSpace, n: int = 4096) -> bool:
     """Cheap non-emptiness witness for a space with holes or regions: one of ``n`` seeded
-    candidates from the convex part is inside (a fixed seed keeps the result deterministic)."""
+    candidates from the convex part is inside (a fixed seed keeps the result deterministic).
+    The candidates are tested against the convex part's facets only (sampling computed them):
+    a certified range's convex part has 10^4 rows, most of them redundant."""
     cand = space.convex.sample(n, np.random.default_rng(0))
-    return bool(space.contains(cand).any())
+    return bool(replace(space, convex=space.convex.reduced()).contains(cand).any())
 
 
 def _incidence_note(sensor: Sensor, devs: Sequence[str]) -> str:
