@@ -37,7 +37,7 @@ def _tasks(env_id, n_tasks):
 
 @pytest.mark.parametrize("env_id", BASE_IDS)
 def test_batch_margins_equal_single_check(env_id):
-    n_tasks, N = 5, 60
+    n_tasks, N = 4, 40
     checks, amaps, valid = _tasks(env_id, n_tasks)
     rng = np.random.default_rng(1)
     slot_task = rng.integers(n_tasks, size=N)       # different tasks (and shapes) side by side

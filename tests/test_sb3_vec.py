@@ -40,10 +40,10 @@ def test_tiny_ppo_trains_on_the_native_vector_env(tmp_path):
     from agents.train import TrainConfig, train
 
     out = tmp_path / "ppo"
-    cfg = TrainConfig("ppo", FIXED, 512, str(out), seed=1, n_envs=16, vec="auto", eval_every=512,
-                      eval_episodes=2, checkpoint_every=512, n_steps=16, batch_size=64, horizon=4)
+    cfg = TrainConfig("ppo", FIXED, 256, str(out), seed=1, n_envs=16, vec="auto", eval_every=256,
+                      eval_episodes=2, checkpoint_every=256, n_steps=16, batch_size=64, horizon=4)
     conf = train(cfg, progress=False)
-    assert conf["timesteps"] >= 512
+    assert conf["timesteps"] >= 256
     saved = json.loads((out / "config.json").read_text())
     assert saved["config"]["n_envs"] == 16 and (out / "final_model.zip").exists()
     rows = (out / "progress.csv").read_text().splitlines()

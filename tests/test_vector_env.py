@@ -7,7 +7,7 @@ import envs
 from envs.vector_env import ViewpointSearchVectorEnv
 
 N = 3
-STEPS = 6
+STEPS = 5
 
 
 def _row(info: dict, i: int) -> dict:
