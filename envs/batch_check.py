@@ -8,11 +8,13 @@ random poses of every id in ``tests/test_batch_check.py``).
 
 Padding
     Slots are padded to common shapes -- surface points (N, K), normals (N, F), frustum and
-    depth-limit rows per device (N, D, R), occlusion pairs (N, Q) and facets per pair (N, Q, Fc)
-    -- by *repeating* an existing entry of the same slot (the last point, row, pair or facet),
+    depth-limit rows per device (N, D, R) and facets per occlusion pair (Fc) -- by *repeating* an existing entry of the same slot (the last point, row, pair or facet),
     never with sentinels: every reduction here is a min or a max, which a repeated entry does
     not change, so padded and unpadded slots give bit-identical reductions and no inf/NaN
     arithmetic appears. The capacities grow when a task needs more (the arrays are rebuilt).
+    The (surface point, piece) pairs of the occlusion test are not padded: tasks differ most in
+    their number (a hard task holds several features and occluders), so all slots' pairs form
+    one ragged list, reduced per slot with ``np.minimum.reduceat``.
 
 Per pose and device (world pose ``T = P T_rd`` of device d, points ``y = (g - o) R`` in d's frame):
 
@@ -216,16 +218,15 @@ class BatchCheck:
         D = len(S[0].layout)
         return {"K": max(len(s.points) for s in S), "F": max(len(s.normals) for s in S),
                 "R": max(len(a) for s in S for a in s.A), "R2": max([len(a) for s in S for a in s.A2] + [1]),
-                "Q": max([len(s.pair_G) for s in S] + [1]), "Fc": max(s.pair_A.shape[1] for s in S), "D": D}
+                "Fc": max(s.pair_A.shape[1] for s in S), "D": D}
 
     def _alloc(self, cap: dict) -> dict:
-        N, K, F, R, R2, Q, Fc, D = (self.n, cap["K"], cap["F"], cap["R"], cap["R2"], cap["Q"], cap["Fc"], cap["D"])
+        N, K, F, R, R2, D = (self.n, cap["K"], cap["F"], cap["R"], cap["R2"], cap["D"])
         z = np.zeros
         return {"cap": cap, "points": z((N, K, 3)), "normals": z((N, F, 3)), "T_rd": z((N, D, 4, 4)),
                 "A": z((N, D, R, 3)), "b": z((N, D, R)), "A2": z((N, D, R2, 3)), "b2": z((N, D, R2)),
                 "supA": z((N, D, R)), "supA2": z((N, D, R2)), "max_inc": z((N, D)),
-                "pair_A": z((N, Q, Fc, 3)), "pair_num": z((N, Q, Fc)), "pair_G": z((N, Q, 3)),
-                "pair_c": z((N, Q, 3)), "pair_r": z((N, Q)), "no_pairs": z(N, bool), "buried": z(N, bool)}
+                "no_pairs": z(N, bool), "buried": z(N, bool)}
 
     def _fill(self, a: dict, i: int, s: _Packed) -> None:
         cap = a["cap"]
@@ -244,22 +245,39 @@ class BatchCheck:
                 a["supA"][i, j] = _pad_rows(s.sup[j][:r], cap["R"])
                 if has_depth:
                     a["supA2"][i, j] = _pad_rows(s.sup[j][r:], cap["R2"])
-        q = len(s.pair_G)
-        a["no_pairs"][i] = q == 0
+        a["no_pairs"][i] = len(s.pair_G) == 0
         a["buried"][i] = s.buried
-        if q:
-            a["pair_A"][i] = _pad_rows(_pad_rows(s.pair_A, cap["Fc"], axis=1), cap["Q"])
-            a["pair_num"][i] = _pad_rows(_pad_rows(s.pair_num, cap["Fc"], axis=1), cap["Q"])
-            a["pair_G"][i] = _pad_rows(s.pair_G, cap["Q"])
-            a["pair_c"][i] = _pad_rows(s.pair_c, cap["Q"])
-            a["pair_r"][i] = _pad_rows(s.pair_r, cap["Q"])
-        else:                          # a far-away dummy pair; the slot's margin is set to inf
-            a["pair_A"][i] = 0.0
-            a["pair_A"][i, :, :, 0] = 1.0
-            a["pair_num"][i] = 1.0
-            a["pair_G"][i] = 0.0
-            a["pair_c"][i] = 1e12
-            a["pair_r"][i] = 1.0
+
+    def _ragged_pairs(self, a: dict) -> None:
+        """The occlusion pairs of every slot one after the other (no padding: tasks differ a lot
+        in their number of pairs), facets padded to the largest count; a slot without pairs gets
+        one far-away dummy pair (its margin is set to inf)."""
+        Fc = a["cap"]["Fc"]
+        A, num, G, w, r, start = [], [], [], [], [], []
+        k = 0
+        for s in self._slots:
+            start.append(k)
+            if len(s.pair_G):
+                A.append(_pad_rows(s.pair_A, Fc, axis=1))
+                num.append(_pad_rows(s.pair_num, Fc, axis=1))
+                G.append(s.pair_G)
+                w.append(s.pair_c - s.pair_G)
+                r.append(s.pair_r)
+            else:
+                A.append(np.broadcast_to([1.0, 0.0, 0.0], (1, Fc, 3)))
+                num.append(np.ones((1, Fc)))
+                G.append(np.zeros((1, 3)))
+                w.append(np.full((1, 3), 1e12))
+                r.append(np.ones(1))
+            k += len(G[-1])
+        A = np.concatenate(A)
+        a["rag_Axyz"] = [np.ascontiguousarray(A[..., j]) for j in range(3)]      # (P, Fc) each
+        a["rag_num"] = np.concatenate(num)
+        a["rag_G"] = np.ascontiguousarray(np.concatenate(G).T)                    # (3, P)
+        a["rag_w"] = np.ascontiguousarray(np.concatenate(w).T)[:, :, None]        # (3, P, 1)
+        a["rag_r"] = np.concatenate(r)[:, None]
+        a["rag_slot"] = np.repeat(np.arange(self.n), np.diff(start + [k]))
+        a["rag_start"] = np.array(start)
 
     def _packed(self) -> dict:
         self._require_full()
@@ -273,11 +291,7 @@ class BatchCheck:
                 todo = sorted(self._dirty)
             for i in todo:
                 self._fill(a, i, self._slots[i])
-            Fc = a["pair_A"].shape[2]         # flat (slot * Q + pair, Fc) rows: np.take gathers them fast
-            a["pair_Axyz"] = [np.ascontiguousarray(a["pair_A"][..., j]).reshape(-1, Fc) for j in range(3)]
-            a["pair_num2"] = a["pair_num"].reshape(-1, Fc)
-            a["pairT_G"] = np.ascontiguousarray(np.moveaxis(a["pair_G"], 2, 0))                  # (3, N, Q)
-            a["pairT_w"] = np.ascontiguousarray(np.moveaxis(a["pair_c"] - a["pair_G"], 2, 0))[:, :, None]
+            self._ragged_pairs(a)
             shells: dict = {}                # distinct shells (the slots of one scene share one)
             for i, sl in enumerate(self._slots):
                 sh = sl.shell
@@ -331,23 +345,24 @@ class BatchCheck:
         return {k: out[k] for k in s0.keys}
 
     def _occlusion(self, a: dict, o: np.ndarray) -> np.ndarray:
-        """(N, D) occlusion margins (see the module doc). Components first: (3, N, D, Q)."""
-        oc = np.moveaxis(o, -1, 0)                                # (3, N, D)
-        d = oc[..., None] - a["pairT_G"][:, :, None]              # (3, N, D, Q) segments g -> o
-        w = a["pairT_w"]                                          # (3, N, 1, Q) sphere centre - g
+        """(N, D) occlusion margins (see the module doc). Pairs of all slots in one ragged list,
+        components first: (3, P, D)."""
+        oc = np.moveaxis(o, -1, 0)[:, a["rag_slot"]]              # (3, P, D) device origins per pair
+        d = oc - a["rag_G"][:, :, None]                           # segments g -> o
+        w = a["rag_w"]                                            # sphere centre - g
         dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
         t = np.clip((d[0] * w[0] + d[1] * w[1] + d[2] * w[2]) / np.maximum(dd, 1e-300), 0.0, 1.0)
         q0, q1, q2 = t * d[0] - w[0], t * d[1] - w[1], t * d[2] - w[2]
-        seg = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2) - a["pair_r"][:, None]   # clearance from the sphere
-        N, D, Q = seg.shape
+        seg = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2) - a["rag_r"]  # (P, D) clearance from the sphere
+        D = seg.shape[1]
         idx = np.flatnonzero(seg <= 0)                        # segments that meet their sphere
         if len(idx):
-            pair = (idx // (D * Q)) * Q + idx % Q                 # (slot, pair) row of the packed pairs
+            pair = idx // D
             dx, dy, dz = (np.take(d[j].reshape(-1), idx)[:, None] for j in range(3))
-            Ax, Ay, Az = (np.take(x, pair, axis=0) for x in a["pair_Axyz"])   # (k, Fc) each
+            Ax, Ay, Az = (np.take(x, pair, axis=0) for x in a["rag_Axyz"])     # (k, Fc) each
             den = Ax * dx + Ay * dy + Az * dz
-            seg.reshape(-1)[idx] = -envelope_max(np.take(a["pair_num2"], pair, axis=0).T, den.T)
-        m = seg.min(axis=2)
+            seg.reshape(-1)[idx] = -envelope_max(np.take(a["rag_num"], pair, axis=0).T, den.T)
+        m = np.minimum.reduceat(seg, a["rag_start"], axis=0)     # (N, D): min over each slot's pairs
         m[a["no_pairs"]] = np.inf
         m[a["buried"]] = -np.inf
         return m
