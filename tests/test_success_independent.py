@@ -56,7 +56,7 @@ RECALL_FLOOR = {
     "CSpaceGym/ViewpointSearchRandom-v0": 0.99,       # 0.9909 (329)
     "CSpaceGym/ViewpointSearchRandomDense-v0": 0.98,  # 0.9873 (316)
     "CSpaceGym/ViewpointSearchMulti-v0": 0.99,        # 1.0 (251)
-    "CSpaceGym/ViewpointSearchMultiDense-v0": 0.99,   # MULTIDENSE
+    "CSpaceGym/ViewpointSearchMultiDense-v0": 0.99,   # 1.0 (254)
 }
 SEED = 20261215
 POSES_PER_TASK = 25
