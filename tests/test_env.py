@@ -327,12 +327,12 @@ def test_no_growth(env_id):
     u = e.unwrapped
     e.reset(seed=0)
     e.action_space.seed(0)
-    base = u.cell.body_count() - len(u._task_bodies)
+    base = u.cell.body_count() - len(u.task.boxes)      # the task's own bodies come and go
     for i in range(10_000):
         _, _, te, tr, _ = e.step(e.action_space.sample())
         if te or tr:
             e.reset()
-            assert u.cell.body_count() - len(u._task_bodies) == base
+            assert u.cell.body_count() - len(u.task.boxes) == base
         if i == 1000:
             rss0 = _rss()
     growth = (_rss() - rss0) / 2 ** 20
