@@ -7,17 +7,24 @@ imports the module named before the colon; it has no plugin entry points).
 
 Ids (:data:`ENV_IDS`): ``ViewpointSearch-v0`` (academic scene, one feature per episode),
 ``ViewpointSearchRandom-v0`` (randomised tasks), ``ViewpointSearchMulti-v0`` (academic scene,
-all features at once), each with a ``...Dense-v0`` twin (``reward_mode="dense"``).
+all features at once), ``ViewpointSearch{Easy,Medium,Hard}-v0`` (tasks of one difficulty level
+from a task bank, :mod:`envs.task_bank`: the default bank unless ``tasks=FILE``; train split
+unless ``split=``), each with a ``...Dense-v0`` twin (``reward_mode="dense"``).
 Episodes are truncated by the env itself after ``horizon`` (20) steps
 (``gymnasium.make(id, horizon=N)``).
 """
 from gymnasium.envs.registration import register, registry
 
 _ENTRY = "envs.viewpoint_env:ViewpointSearchEnv"
+#: The native vector env (``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")``).
+_VECTOR_ENTRY = "envs.vector_env:ViewpointSearchVectorEnv"
 _VARIANTS = {
     "CSpaceGym/ViewpointSearch": dict(task="fixed"),
     "CSpaceGym/ViewpointSearchRandom": dict(task="randomised"),
     "CSpaceGym/ViewpointSearchMulti": dict(task="fixed", multi=True),
+    "CSpaceGym/ViewpointSearchEasy": dict(task="randomised", level="easy"),
+    "CSpaceGym/ViewpointSearchMedium": dict(task="randomised", level="medium"),
+    "CSpaceGym/ViewpointSearchHard": dict(task="randomised", level="hard"),
 }
 
 ENV_IDS: list[str] = []
@@ -26,6 +33,7 @@ for _name, _kw in _VARIANTS.items():
         _id = f"{_name}{_suffix}-v0"
         ENV_IDS.append(_id)
         if _id not in registry:
-            register(id=_id, entry_point=_ENTRY, kwargs={**_kw, "reward_mode": _reward})
+            register(id=_id, entry_point=_ENTRY, vector_entry_point=_VECTOR_ENTRY,
+                     kwargs={**_kw, "reward_mode": _reward})
 
 __all__ = ["ENV_IDS"]

@@ -5,9 +5,8 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from cspace_gym.integrate import integrate
-
 from .cell import Cell
+from .oracle import sample_valid_action
 from .observation import (depth_vector, observation_space, outcome_vectors, sensor_vector, task_part)
 from .outcome import check_confirm, evaluate_pose, outcome_info
 from .render import RenderCheck
@@ -19,8 +18,6 @@ __all__ = ["ViewpointSearchEnv", "STEP_COST", "SHAPING"]
 
 DELTA_SCALE = 0.25
 MAX_TASK_DRAWS = 100
-ORACLE_ORIENTATIONS = 30
-ORACLE_POSITIONS = 16
 
 
 class ViewpointSearchEnv(gym.Env):
@@ -62,8 +59,10 @@ class ViewpointSearchEnv(gym.Env):
     ``in_cspace``, ``ik_ok``, ``collision_free`` (None: placement not run), ``render_ok`` (None:
     not rendered), ``success``, ``confirm``; ``constraints`` / ``margins`` per constraint key
     (:class:`envs.analytic.Constraint`, displayed ``"group[device]"``), ``groups`` (outcome per
-    group of :data:`envs.analytic.GROUPS`, None: not evaluated), ``violated``, ``joints_deg``
-    (the robot's joints after the step, degrees: the pose evaluated is their FK); and the task's
+    group of :data:`envs.analytic.GROUPS`, None: not evaluated), ``violated``, ``reached_pose``
+    ((4, 4) float64 world pose of the reference device the robot reached, mm: the observation's
+    ``sensor_pose`` is its float32, metre-scaled copy), ``joints_deg`` (the robot's joints after
+    the step, degrees: ``reached_pose`` is their FK); and the task's
     Monte-Carlo figures (``random_success_probability``, ``cspace_volume_mm3``, ...).
 
     ## Starting State
@@ -84,6 +83,15 @@ class ViewpointSearchEnv(gym.Env):
     rendering | "analytic": exact C-space membership, IK and collision, no rendering -- the fast
     training mode; ``info["confirm"]`` says which, ``info["render_ok"]`` is then None).
     ``reset(options=...)``: ``scene``, ``features``, ``allow_unsolvable``.
+    ``tasks`` (a task bank file of ``cspace-gym tasks build``, ``"default"``, or None),
+    ``split`` ("train" default | "validation" | "test" | "all") and ``level`` ("easy" | "medium" |
+    "hard" | None): with a bank (``tasks`` given, or ``level`` given: the default bank, built on
+    first use into the user cache directory), every reset draws uniformly, from ``np_random``,
+    one of the bank's tasks of that split and level (:mod:`envs.task_bank`: the split is a
+    fixed partition of every bank by a hash of (bank seed, task index), 70 / 15 / 15 %; the
+    level is by the task's measured random one-step success p: easy p >= 0.2, medium
+    0.02 <= p < 0.2, hard p < 0.02). ``info`` then also has ``task_index``, ``split`` and
+    ``level``. Without a bank, ``task="randomised"`` draws a fresh task at every reset.
 
     ## Ground Truth (public, beyond the Gymnasium API; used by :mod:`agents` and evaluation)
     ``env.unwrapped.task`` (:class:`envs.tasks.Task`, replaced at every reset): ``targets`` (the
@@ -93,6 +101,8 @@ class ViewpointSearchEnv(gym.Env):
     and ``stats`` (the Monte-Carlo figures also in ``info``). ``env.unwrapped.reachable(T)``:
     collision-free analytic IK of a reference-device pose. ``env.unwrapped.sample_valid_action(rng)``:
     a uniform sample of the joint C-space that is reachable (the oracle), or None.
+    ``env.unwrapped.reached_pose``: the reference device's pose at the current joints (4x4, mm;
+    ``obs["sensor_pose"]`` holds it in float32, metres).
 
     ## Version History
     * v0: initial version (the episode length argument, first called ``max_episode_steps``,
@@ -104,7 +114,8 @@ class ViewpointSearchEnv(gym.Env):
 
     def __init__(self, task: str = "fixed", multi: bool = False, scene: str | None = None, features=None,
                  reward_mode: str = "sparse", action_mode: str = "absolute", horizon: int = 20,
-                 obs_depth: bool = False, render_mode: str | None = None, confirm: str = "render"):
+                 obs_depth: bool = False, render_mode: str | None = None, confirm: str = "render",
+                 tasks=None, split: str = "train", level: str | None = None):
         if task not in ("fixed", "randomised"):
             raise ValueError(f"task must be 'fixed' or 'randomised', got {task!r}")
         if reward_mode not in REWARD_MODES:
@@ -118,7 +129,7 @@ class ViewpointSearchEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self._kwargs = dict(task=task, multi=multi, scene=scene, features=features, reward_mode=reward_mode,
                             action_mode=action_mode, horizon=horizon, obs_depth=obs_depth,
-                            render_mode=render_mode, confirm=confirm)
+                            render_mode=render_mode, confirm=confirm, tasks=tasks, split=split, level=level)
         self.task_kind, self.multi, self.features = task, bool(multi), features
         self.reward_mode, self.action_mode, self.confirm = reward_mode, action_mode, confirm
         self.horizon, self.obs_depth, self.render_mode = int(horizon), bool(obs_depth), render_mode
@@ -126,11 +137,34 @@ class ViewpointSearchEnv(gym.Env):
         self._closed = False
         self._stats_cache: dict = {}
         self._fixed_tasks: dict = {}    # task.key -> Task: its analytic check is built once
-        self._task_bodies: list = []
+        self._task_obs_cache: dict = {}
+        self.bank, self._pool, self.split, self.level = None, None, split, level
+        if tasks is not None or level is not None:
+            self._use_bank(tasks, split, level, scene)
         self._load_scene(scene)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (6,), np.float32)
         self.observation_space = observation_space(self.base.sensor, self.obs_depth)
         self.task = None
+
+    # ------------------------------------------------------------------ task bank
+    def _use_bank(self, tasks, split, level, scene):
+        """Draw tasks from a bank (:mod:`envs.task_bank`): its ``split`` ∩ ``level`` tasks."""
+        from .task_bank import resolve_bank
+
+        if self.task_kind != "randomised":
+            raise ValueError(f"tasks= / level= need task='randomised', got task={self.task_kind!r}")
+        self.bank = resolve_bank("default" if tasks is None else tasks)
+        if scene is not None and scene != self.bank.meta["base_scene"]:
+            raise ValueError(f"scene {scene!r} differs from the base scene {self.bank.meta['base_scene']!r} "
+                             f"of task bank {self.bank.source}")
+        self._pool = self.bank.indices(split, level)
+        if len(self._pool) == 0:
+            raise ValueError(f"task bank {self.bank.source}: no tasks in split {split!r} and level {level!r}")
+
+    @property
+    def task_pool(self) -> np.ndarray | None:
+        """Indices of the bank tasks reset draws from (its split and level), or None."""
+        return None if self._pool is None else self._pool.copy()
 
     # ------------------------------------------------------------------ scene / cell
     def _load_scene(self, scene):
@@ -143,15 +177,15 @@ class ViewpointSearchEnv(gym.Env):
         cell_scene = self.base if self.task_kind == "fixed" else replace(self.base, features=(), occluders=())
         self.cell = Cell(cell_scene)
         self.renderer = RenderCheck(self.cell)
-        self._task_bodies = []
         self._home = self.cell.q.copy()
 
     def _install(self, task):
-        for name in self._task_bodies:
-            self.cell.remove(name)
-        self._task_bodies = []
-        for name, half, pose, feat in task.boxes:
-            self._task_bodies.append(self.cell.add_box(name, half, pose, feature=feat))
+        self.cell.set_task_boxes(task.boxes)
+
+    def install(self, task) -> None:
+        """Put ``task``'s bodies into the cell in place of the installed task's (public for
+        :mod:`envs.vector_env`, whose sub-envs share this env's cell)."""
+        self._install(task)
 
     def _reachable(self, T) -> bool:
         return bool(self.cell.solve_ik(T, max_solutions=1))
@@ -177,11 +211,17 @@ class ViewpointSearchEnv(gym.Env):
         unknown = set(options) - {"scene", "features", "allow_unsolvable"}
         if unknown:
             raise ValueError(f"reset options: unknown keys {sorted(unknown)}")
+        if self.bank is not None and set(options) & {"scene", "features"}:
+            raise ValueError("reset options scene / features do not apply to tasks drawn from a task bank")
         if "scene" in options and options["scene"] != self._scene_arg:
             self._load_scene(options["scene"])
         feats = options.get("features", self.features)
         rng = self.np_random
         for _ in range(MAX_TASK_DRAWS):
+            if self.bank is not None:     # a stored task: drawn uniformly from the split/level pool
+                task = self.bank.task(self._pool[int(rng.integers(len(self._pool)))])
+                self._install(task)
+                break
             if self.task_kind == "fixed":
                 task = fixed_task(self.base, rng, self.multi, feats)
             else:
@@ -197,12 +237,18 @@ class ViewpointSearchEnv(gym.Env):
         self.task = task
         self._oracle_seed = int(rng.integers(2 ** 63))
         self._oracle_rng = np.random.default_rng(self._oracle_seed)
-        self.cell.place(self._home)
+        if not np.array_equal(self.cell.q, self._home):
+            self.cell.place(self._home)
         self._q = self._home.copy()
         self._steps = 0
         self._a = np.zeros(6)
         self._last = (None, None)
-        self._task_obs = task_part(task)
+        if task.key is None:
+            self._task_obs = task_part(task)
+        else:                             # a stored or fixed task: its observation part once
+            if task.key not in self._task_obs_cache:
+                self._task_obs_cache[task.key] = task_part(task)
+            self._task_obs = self._task_obs_cache[task.key]
         return self._obs(), self._info_base()
 
     def _info_base(self) -> dict:
@@ -212,12 +258,13 @@ class ViewpointSearchEnv(gym.Env):
                 "cspace_volume_mm3": st["cspace_volume_mm3"],
                 "random_success_probability": st["random_success_probability"],
                 "reachable_share": st["reachable_share"], "textbook_ok": st["textbook_ok"],
-                "task": self.task.kind, "targets": ",".join(f.name for f in self.task.targets)}
+                "task": self.task.kind, "targets": ",".join(f.name for f in self.task.targets),
+                **({k: st[k] for k in ("task_index", "split", "level")} if "task_index" in st else {})}
 
     def _obs(self) -> dict:
         c, m = outcome_vectors(*self._last)
         obs = {**{k: v.copy() for k, v in self._task_obs.items()},
-               "sensor_pose": sensor_vector(self._reached()),
+               "sensor_pose": sensor_vector(self.reached_pose),
                "action": self._a.astype(np.float32), "constraints": c, "margins": m}
         if self.obs_depth:
             self._sync()
@@ -251,8 +298,10 @@ class ViewpointSearchEnv(gym.Env):
         self._a = a
         self._steps += 1
 
-    def _reached(self) -> np.ndarray:
-        """Reference device pose of the current joints (numpy FK, as ``Cell.reached_pose``)."""
+    @property
+    def reached_pose(self) -> np.ndarray:
+        """World pose (4x4, mm) of the reference device at the robot's current joints (numpy FK):
+        what ``obs["sensor_pose"]`` holds in float32, base frame, metres."""
         return self.cell.reached_pose(self._q)
 
     def _sync(self):
@@ -266,35 +315,13 @@ class ViewpointSearchEnv(gym.Env):
         """An action whose pose is drawn from the joint C-space (uniform in the convex part of
         C1-C5/C7 inside the action region for an orientation drawn from the action
         distribution, rejecting occlusion (C6) and workspace (C8) by the exact analytic check),
-        reachable collision-free by analytic IK; ``None`` when the task has no solution.
+        reachable collision-free by analytic IK; ``None`` when the task has no solution
+        (:func:`envs.oracle.sample_valid_action`).
         ``rng`` defaults to a generator seeded at reset (the env's ``np_random`` is untouched)."""
         if self.task is None:
             raise RuntimeError("call reset() before sample_valid_action()")
         rng = self._oracle_rng if rng is None else rng
-        task = self.task
-        amap, sensor = task.action_map, task.scene.sensor
-        box = amap.position_box()
-        for _ in range(ORACLE_ORIENTATIONS):
-            a = amap.sample(1, rng)
-            R = amap.rotations(a)
-            res = integrate(sensor, list(task.targets), R, bodies=(), robot=None, occlusion=None, volumes=False)
-            if res.is_empty:
-                continue
-            P = res.space().convex.intersect(box)
-            if P.is_empty:
-                continue
-            pos = P.sample(ORACLE_POSITIONS, rng)
-            T = np.broadcast_to(np.eye(4), (len(pos), 4, 4)).copy()
-            T[:, :3, :3], T[:, :3, 3] = R[0], pos
-            for Ti in T[task.check.ok(T)]:
-                if self._reachable(Ti):
-                    act = amap.action(Ti)
-                    if act is not None:
-                        return act
-        valid = task.stats.get("valid_actions", np.zeros((0, 6)))
-        if len(valid):
-            return valid[int(rng.integers(len(valid)))].astype(np.float32)
-        return None
+        return sample_valid_action(self.task, self._reachable, rng)
 
     # ------------------------------------------------------------------ render / lifecycle
     def render(self):
