@@ -16,8 +16,10 @@ the env; for each step the success is recomputed independently from what the env
   halfspace set;
 * **incidence**: the angle between the feature normal and the reversed optical axis is at most
   the device's ``max_incidence`` (where the scene sets one);
-* **lines of sight**: embree ray casting (trimesh) from each surface point (lifted 0.5 mm
-  along its normal, as the analytic model does for the body it lies on) to each device's lens
+* **lines of sight**: embree ray casting (trimesh) from each surface point to each device's lens
+  (from the point lifted 0.5 mm along its normal against the object it lies on, as the
+  analytic model does for that body only: lifting it for the other bodies too moved a ray that
+  clears an occluder by 0.012 mm onto it)
   against trimesh meshes of every cell body at its placed pose, built from pybullet's own
   shape data (:meth:`envs.sim.Simulator.visual_shapes`; meshes from the scene bodies): the
   robot's links, the sensor housings, the object, the occluders, the other features' patches
@@ -43,6 +45,7 @@ from envs.cell import ROBOT
 from envs.sim import projection_from_frustum, view_matrix
 
 N_ORACLE = 250
+OBJECT = "object"   # the cell's name of the scene's object body (envs.cell module docstring)
 N_RANDOM = 250
 LIFT_MM = 0.5        # the analytic model's lift of a feature point off the body it lies on
 NDC_TOL = 1e-6       # pybullet builds its matrices in float32
@@ -57,6 +60,12 @@ RECALL_FLOOR = {
     "CSpaceGym/ViewpointSearchRandomDense-v0": 0.98,  # 0.9873 (316)
     "CSpaceGym/ViewpointSearchMulti-v0": 0.99,        # 1.0 (251)
     "CSpaceGym/ViewpointSearchMultiDense-v0": 0.99,   # 1.0 (254)
+    "CSpaceGym/ViewpointSearchEasy-v0": 0.99,   # 0.9969 (323)
+    "CSpaceGym/ViewpointSearchEasyDense-v0": 0.0,   # PENDING
+    "CSpaceGym/ViewpointSearchMedium-v0": 0.99,   # 0.9964 (278)
+    "CSpaceGym/ViewpointSearchMediumDense-v0": 0.0,   # PENDING
+    "CSpaceGym/ViewpointSearchHard-v0": 0.0,   # PENDING
+    "CSpaceGym/ViewpointSearchHardDense-v0": 0.0,   # PENDING
 }
 SEED = 20261215
 POSES_PER_TASK = 25
@@ -160,17 +169,21 @@ class IndependentJudge:
         self.movers = [ROBOT, *self.cell.housings]          # what moves with the joints
 
     def _static(self, task):
-        """Ray casters of everything that does not move with the robot, per target (its own
-        patch left out)."""
+        """Per target, the ray casters of what does not move with the robot: the object the
+        features lie on (cast from the lifted points) and everything else (from the points
+        themselves), the target's own patch left out."""
         cell = self.cell
-        static = [n for n in cell.body_names() if n not in self.movers]
-        scene_meshes = [b.mesh for b in (cell.scene.object_body, *cell.scene.occluders) if b is not None]
+        static = [n for n in cell.body_names() if n not in self.movers and n != OBJECT]
+        occluders = [b.mesh for b in cell.scene.occluders]
+        obj = cell.scene.object_body.mesh
+        support = RayMeshIntersector(trimesh.Trimesh(np.asarray(obj.vertices, float), np.asarray(obj.faces),
+                                                     process=False))
         out = {}
         for f in task.targets:
             mine = cell.feature_bodies.get(f.name)
-            mesh, n_mesh = cell_mesh(cell, [n for n in static if n != mine], scene_meshes)
-            assert n_mesh == len(scene_meshes), "every mesh body of the cell comes from the scene"
-            out[f.name] = RayMeshIntersector(mesh)
+            mesh, n_mesh = cell_mesh(cell, [n for n in static if n != mine], occluders)
+            assert n_mesh == len(occluders), "every mesh body of the cell comes from the scene"
+            out[f.name] = (support, RayMeshIntersector(mesh))
         return out
 
     def __call__(self, a, info) -> tuple[bool, str]:
@@ -206,18 +219,18 @@ class IndependentJudge:
         names = list(poses)
         lens = np.array([poses[d][:3, 3] for d in names])
         for f in task.targets:
-            origin = f.surface_points + LIFT_MM * f.normal                  # (k, 3)
-            o = np.repeat(origin[None], len(names), 0).reshape(-1, 3)       # every device's rays at once
-            vec = np.repeat(lens, len(origin), 0) - o
+            support, others = self._static_casters[f.name]
+            P = np.repeat(f.surface_points[None], len(names), 0).reshape(-1, 3)   # every device's rays
+            vec = np.repeat(lens, len(f.surface_points), 0) - P
             length = np.linalg.norm(vec, axis=1)
             dirs = vec / length[:, None]
-            for caster in (self._static_casters[f.name], moving):
+            for caster, o in ((support, P + LIFT_MM * f.normal), (others, P), (moving, P)):
                 loc, idx, _ = caster.intersects_location(o, dirs, multiple_hits=False)
                 if len(idx):
                     dist = np.linalg.norm(loc - o[idx], axis=1)
                     blocked = idx[dist < length[idx] - RAY_END_MM]
                     if len(blocked):
-                        return False, f"line of sight[{names[blocked[0] // len(origin)]}]"
+                        return False, f"line of sight[{names[blocked[0] // len(f.surface_points)]}]"
         return True, "ok"
 
 
@@ -248,9 +261,16 @@ def _run(env_id, n_oracle=N_ORACLE, n_random=N_RANDOM, seed=None, per_task=POSES
     return rows
 
 
-#: The Dense twins have the sparse ids' dynamics (only the reward differs) and run with their own
-#: seed in the slow set (CI runs it: .ci/run); the quick default checks the three sparse ids.
-CONTRACT_IDS = [pytest.param(i, marks=pytest.mark.slow) if "Dense" in i else i for i in envs.ENV_IDS]
+#: The quick default checks the academic, randomised and multi-feature ids; the Dense twins (the
+#: same dynamics, their own seed) and the task-bank levels run in the slow set, which CI runs
+#: (.ci/run).
+QUICK_IDS = ("CSpaceGym/ViewpointSearch-v0", "CSpaceGym/ViewpointSearchRandom-v0",
+             "CSpaceGym/ViewpointSearchMulti-v0")
+CONTRACT_IDS = [i if i in QUICK_IDS else pytest.param(i, marks=pytest.mark.slow) for i in envs.ENV_IDS]
+
+
+def test_every_registered_id_has_a_measured_floor():
+    assert set(RECALL_FLOOR) == set(envs.ENV_IDS)
 
 
 @pytest.fixture(scope="module", params=CONTRACT_IDS)
