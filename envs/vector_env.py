@@ -262,6 +262,10 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         terminated = success & stepped
         truncated = ~terminated & (self._steps >= self.horizon) & stepped
         reached = cell.base @ fanuc.forward_kinematics(self._q) @ cell.mount
+        for key, rows in (("reached_pose", reached), ("joints_deg", self._q)):   # outcome_info's pose entries
+            col = info._array(key, rows[0])
+            for i in np.setdiff1d(np.arange(n), slow):
+                col[i] = rows[i].copy()
         obs_step = {"sensor_pose": np.clip(np.concatenate([reached[:, :3, 3] / 1000.0,
                                                           reached[:, :3, :3].reshape(n, 9)], axis=1),
                                            -10, 10).astype(np.float32),
