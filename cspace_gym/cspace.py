@@ -169,9 +169,10 @@ class CSpace:
         Monte Carlo: ``budget.volume_samples`` points uniform in the convex part (seeded by
         ``budget.volume_seed``, so deterministic), ``V = V_convex k / n`` with standard error
         ``V_convex sqrt(p (1 - p) / n)``, p = k / n (``V_convex / n`` when k is 0 or n)."""
-        cached = self.__dict__.get("_volume")
-        if cached is not None:
-            return cached
+        return self._volume_estimate
+
+    @cached_property
+    def _volume_estimate(self) -> VolumeEstimate:
         if self.is_convex:
             est = VolumeEstimate(float(self.convex.volume), 0.0, "exact")
         elif self.convex.is_empty:
@@ -187,7 +188,6 @@ class CSpace:
             p = k / n
             se = vc * np.sqrt(p * (1 - p) / n) if 0 < k < n else vc / n
             est = VolumeEstimate(vc * p, float(se), "monte_carlo", n)
-        self.__dict__["_volume"] = est
         return est
 
     def to_trimesh(self):
