@@ -1,0 +1,147 @@
+"""Building task banks (:func:`build_bank`): draw, measure and store randomised tasks.
+
+See :mod:`envs.task_bank` for the file format, the seeding rule, the Monte-Carlo policy of p,
+the levels and the splits. ``build_bank`` is also available as ``envs.task_bank.build_bank``.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from .task_bank import (DEFAULT_FAMILY, DEFAULT_N, FAMILY_NAMES, FIELDS, GENERATOR_VERSION, GRADED, LEVEL_BOUNDS, LEVELS, MAX_ATTEMPTS,
+                        MC_SAMPLES, MC_SAMPLES_FINE, SPLIT_CUTS, SPLITS, KIND_CODES, BUILD_CHUNK, TaskBank, check_choice,
+                        level_of, split_of)
+from .tasks import FAMILIES, Task, base_scene, randomised_task, task_statistics
+
+
+def _measure(task: Task, reachable) -> dict:
+    st = task_statistics(task, reachable, samples=MC_SAMPLES)
+    p, se = st["random_success_probability"], st["random_success_probability_se"]
+    if any(abs(p - b) < 3 * max(se, 1e-12) for b in LEVEL_BOUNDS):
+        st = task_statistics(task, reachable, samples=MC_SAMPLES_FINE)
+    return st
+
+
+def _progress(total: int, enabled: bool, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, disable=not enabled, desc=desc, unit="task", file=sys.stderr, dynamic_ncols=True)
+
+
+def build_bank(family: str = DEFAULT_FAMILY, n: int = DEFAULT_N, seed: int = 0, multi: bool = False,
+               scene: str = "comet", progress: bool = True, time_budget_s: float | None = None,
+               workers: int = 1) -> TaskBank:
+    """Draw and measure ``n`` solvable tasks of ``family`` (``multi``: the family's
+    several-features variant, e.g. randomised -> multi) with a progress bar.
+
+    ``workers`` > 1 measures chunks of tasks in that many processes (each task depends only on
+    (seed, index), so the bank is the same). ``time_budget_s``: stop with a ``RuntimeError``
+    (saying how far it got) once exceeded."""
+    check_choice("family", family, FAMILY_NAMES)
+    for what, v, lo in (("n", n, 1), ("seed", seed, 0), ("workers", workers, 1)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+            raise ValueError(f"{what} must be an integer >= {lo}, got {v!r}")
+    if multi:
+        family = {"randomised": "multi", "cluttered": "cluttered-multi"}.get(family, family)
+    base_scene("randomised", scene)                      # a bad scene fails here, before any work
+    arrays = {k: np.zeros((n, *shape), dtype) for k, (dtype, shape) in FIELDS.items()}
+    arrays["feature_kind"][:] = -1
+    t0 = time.perf_counter()
+    chunks = [list(range(i, min(i + BUILD_CHUNK, n))) for i in range(0, n, BUILD_CHUNK)]
+    pool = None
+    if workers > 1 and len(chunks) > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=multiprocessing.get_context("spawn"))
+        results = (f.result() for f in [pool.submit(_build_chunk, family, int(seed), scene, c) for c in chunks])
+    else:
+        results = (_build_chunk(family, int(seed), scene, c) for c in chunks)
+    done = 0
+    try:
+        with _progress(n, progress, f"tasks build {family}") as bar:
+            for rows in results:
+                for i, row in rows:
+                    for k, v in row.items():
+                        arrays[k][i] = v
+                done += len(rows)
+                bar.update(len(rows))
+                if time_budget_s is not None and time.perf_counter() - t0 > time_budget_s and done < n:
+                    raise RuntimeError(f"tasks build: time budget {time_budget_s:.0f} s exceeded after "
+                                       f"{done} of {n} tasks; build fewer tasks or raise the budget")
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
+    meta = {"family": family, "seed": int(seed), "base_scene": scene, "families": list(FAMILIES),
+            "graded": [list(g) for g in GRADED] if family == "graded" else None,
+            "mc_samples": MC_SAMPLES, "mc_samples_fine": MC_SAMPLES_FINE, "level_bounds": list(LEVEL_BOUNDS),
+            "split_cuts": list(SPLIT_CUTS), "generator_version": GENERATOR_VERSION}
+    return TaskBank(arrays, meta)
+
+
+def _build_chunk(family: str, seed: int, scene: str, indices: list) -> list:
+    """Draw and measure tasks ``indices`` (one cell for the reachability checks); the rows of
+    :data:`FIELDS` per task. Module level: run in worker processes too."""
+    from dataclasses import replace
+
+    from .cell import Cell
+
+    base = base_scene("randomised", scene)
+    fams = list(FAMILIES)
+    cell = Cell(replace(base, features=(), occluders=()))
+
+    def reachable(T):
+        return bool(cell.solve_ik(T, max_solutions=1))
+
+    out = []
+    i = None
+    try:
+        for i in indices:
+            for attempt in range(MAX_ATTEMPTS):
+                rng = np.random.default_rng(np.random.SeedSequence([seed, i, attempt]))
+                fam = family
+                if family == "graded":
+                    names, w = zip(*GRADED)
+                    fam = names[int(rng.choice(len(names), p=np.array(w) / sum(w)))]
+                task = randomised_task(base, rng, family=FAMILIES[fam])
+                cell.set_task_boxes(task.boxes)
+                st = _measure(task, reachable)
+                if st["solvable"]:
+                    break
+            else:
+                raise RuntimeError(f"tasks build: task {i} unsolvable in {MAX_ATTEMPTS} draws")
+            out.append((i, _row(task, st, attempt, fams.index(fam), split_of(seed, i))))
+    except Exception as exc:     # one picklable error that names the task (worker processes)
+        raise RuntimeError(f"tasks build: task {i}: {type(exc).__name__}: {exc}") from None
+    finally:
+        cell.close()
+    return out
+
+
+def _row(task: Task, st: dict, attempt: int, fam: int, split: str) -> dict:
+    """The :data:`FIELDS` values of one task."""
+    r = {k: np.zeros(shape, dtype) for k, (dtype, shape) in FIELDS.items()}
+    r["feature_kind"][:] = -1
+    r["attempt"], r["family"], r["mc_seed"] = attempt, fam, task.mc_seed
+    r["n_features"] = len(task.targets)
+    for j, f in enumerate(task.targets):
+        r["feature_pose"][j] = f.pose
+        r["feature_length"][j], r["feature_height"][j] = f.length, f.height
+        r["feature_kind"][j] = KIND_CODES[f.kind]
+    occ = [b for b in task.boxes if b[3] is None]
+    r["n_occluders"] = len(occ)
+    for j, (_, half, pose, _) in enumerate(occ):
+        r["occluder_size"][j], r["occluder_pose"][j] = 2 * np.asarray(half), pose
+    r["tilt"], r["alpha_range"] = task.action_map.tilt_max, task.action_map.alpha_range
+    r["p"], r["p_se"] = st["random_success_probability"], st["random_success_probability_se"]
+    r["mc_samples"], r["cspace_volume_mm3"] = st["mc_samples"], st["cspace_volume_mm3"]
+    r["reachable_share"], r["reach_tested"] = st["reachable_share"], st["reach_tested"]
+    r["textbook_ok"] = st["textbook_ok"]
+    r["level"] = LEVELS.index(level_of(st["random_success_probability"]))
+    r["split"] = SPLITS.index(split)
+    v = np.asarray(st["valid_actions"], float).reshape(-1, 6)
+    r["n_valid"] = len(v)
+    r["valid_actions"][:len(v)] = v
+    return r
