@@ -89,6 +89,8 @@ class _Columns:
         if key not in self.data:
             if type(value) in (int, float, bool) or isinstance(value, np.number):
                 self.data[key] = np.zeros(self.n, dtype=type(value))
+            elif isinstance(value, np.ndarray):
+                self.data[key] = np.zeros((self.n, *value.shape), dtype=value.dtype)
             else:
                 self.data[key] = np.full(self.n, None, dtype=object)
         return self.data[key]
@@ -114,7 +116,8 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
     """N :class:`envs.viewpoint_env.ViewpointSearchEnv` sub-envs in one pass (module doc).
 
     Arguments: ``num_envs`` and the single env's (``task``, ``multi``, ``scene``, ``features``,
-    ``reward_mode``, ``action_mode``, ``horizon``, ``confirm``), ``autoreset_mode``
+    ``reward_mode``, ``action_mode``, ``horizon``, ``confirm``, ``tasks``, ``split``, ``level``),
+    ``autoreset_mode``
     (``"next_step"`` | ``"same_step"``). ``obs_depth`` and ``render_mode`` are not supported
     (they render every sub-env every step, which is what this class avoids).
     """
@@ -157,6 +160,7 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         self._tilt, self._alpha = np.zeros(n), np.zeros(n)
         self._base = _Columns(n)                       # the reset info of every sub-env
         self._autoreset = np.zeros(n, bool)
+        self._ready = False                            # every sub-env has a task (after reset)
         self._closed = False
 
     # ------------------------------------------------------------------ reset
@@ -195,6 +199,7 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         for i, s in enumerate(seeds):
             self._reset_one(i, s, options)
         self._autoreset[:] = False
+        self._ready = True
         return self._observations(), self._base.view(np.ones(self.num_envs, bool))
 
     def _observations(self) -> dict:
@@ -220,7 +225,7 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
             self._installed = task
 
     def step(self, actions):
-        if any(t is None for t in self.tasks):
+        if not self._ready:
             raise RuntimeError("call reset() before step()")
         n = self.num_envs
         resetting = self._autoreset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
@@ -234,7 +239,8 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         nearest = np.argmin(dist, axis=1)
         ik_ok = valid.any(axis=1)
         joints = np.where(ik_ok[:, None], sols[np.arange(n), nearest], self._q)
-        checked = np.where(ik_ok[:, None, None], cell.base @ fanuc.forward_kinematics(joints) @ cell.mount, poses)
+        reached = cell.base @ fanuc.forward_kinematics(joints) @ cell.mount       # FK of the new joints
+        checked = np.where(ik_ok[:, None, None], reached, poses)
         margins = self.check.margins(checked)
         sat = satisfied_arrays(margins)
         in_cspace = np.logical_and.reduce(list(sat.values()))
@@ -247,13 +253,13 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         success = np.zeros(n, bool)
         c_vec, m_vec = self._outcome_vectors(groups, ik_ok)
         info = _Columns(n)
-        self._fast_info(info, keys, sat, margins, in_cspace, ik_ok, groups[0])
+        self._fast_info(info, keys, sat, margins, in_cspace, ik_ok, groups[0], reached, joints)
         # in the C-space and reachable: the single env's pose evaluation, one by one
         for i in slow:
             task = self.tasks[i]
             self._install(task)
             out = evaluate_pose(task, cell, self.core.renderer, poses[i], self._q[i], self.confirm)
-            joints[i] = out.joints
+            joints[i], reached[i] = out.joints, out.reached
             success[i] = out.success
             rew[i] = reward(out, self.reward_mode, self.horizon)
             c_vec[i], m_vec[i] = outcome_vectors(out.groups, out.margins)
@@ -261,7 +267,6 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         self._q[stepped] = joints[stepped]
         terminated = success & stepped
         truncated = ~terminated & (self._steps >= self.horizon) & stepped
-        reached = cell.base @ fanuc.forward_kinematics(self._q) @ cell.mount
         obs_step = {"sensor_pose": np.clip(np.concatenate([reached[:, :3, 3] / 1000.0,
                                                           reached[:, :3, :3].reshape(n, 9)], axis=1),
                                            -10, 10).astype(np.float32),
@@ -342,7 +347,7 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         c[:, GROUPS.index("ik")] = np.where(ik_ok, 1.0, -1.0)
         return c, m
 
-    def _fast_info(self, info: _Columns, keys, sat, margins, in_cspace, ik_ok, group_ok) -> None:
+    def _fast_info(self, info: _Columns, keys, sat, margins, in_cspace, ik_ok, group_ok, reached, joints) -> None:
         """:func:`envs.outcome.outcome_info` of analytically rejected outcomes, as columns."""
         n = self.num_envs
         d = info.data
@@ -366,6 +371,8 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         codes, inv = np.unique(np.packbits(bits, axis=1), axis=0, return_inverse=True)
         text = [",".join(k for k, b in zip(keys, np.unpackbits(c)[:len(keys)]) if b) for c in codes]
         d["violated"] = np.array(text, dtype=object)[inv.reshape(-1)]
+        d["reached_pose"] = reached.copy()
+        d["joints_deg"] = joints.copy()
 
     # ------------------------------------------------------------------ lifecycle
     def close_extras(self, **kwargs):
