@@ -7,8 +7,8 @@ uniform in the convex part by tetrahedral decomposition with rejection of the ho
 manifold3d is only used where a mesh is needed (export, and the volume of a space with few
 holes).
 
-Many holes. Membership and sampling test each point only against the holes whose boxes
-contain it (an R-tree, :mod:`cspace_gym.hole_index`) once there are more than
+Many holes. Membership and sampling test each point only against the holes registered in
+its cell of an octree-refined grid (:mod:`cspace_gym.hole_index`) once there are more than
 :data:`INDEX_MIN_HOLES`. The volume is exact (qhull, or a manifold3d Boolean) up to
 ``budget.exact_volume_max_holes`` holes and a seeded Monte Carlo estimate with its standard
 error above (:meth:`CSpace.volume_estimate`); a mesh (export) is refused above
@@ -169,9 +169,10 @@ class CSpace:
         Monte Carlo: ``budget.volume_samples`` points uniform in the convex part (seeded by
         ``budget.volume_seed``, so deterministic), ``V = V_convex k / n`` with standard error
         ``V_convex sqrt(p (1 - p) / n)``, p = k / n (``V_convex / n`` when k is 0 or n)."""
-        cached = self.__dict__.get("_volume")
-        if cached is not None:
-            return cached
+        return self._volume_estimate
+
+    @cached_property
+    def _volume_estimate(self) -> VolumeEstimate:
         if self.is_convex:
             est = VolumeEstimate(float(self.convex.volume), 0.0, "exact")
         elif self.convex.is_empty:
@@ -187,7 +188,6 @@ class CSpace:
             p = k / n
             se = vc * np.sqrt(p * (1 - p) / n) if 0 < k < n else vc / n
             est = VolumeEstimate(vc * p, float(se), "monte_carlo", n)
-        self.__dict__["_volume"] = est
         return est
 
     def to_trimesh(self):
@@ -282,7 +282,7 @@ class CSpace:
 
 #: A convex part with more rows than this is reduced to its facets for membership (with holes).
 REDUCE_MIN_ROWS = 64
-#: Above this many holes membership goes through the R-tree of :mod:`cspace_gym.hole_index`.
+#: Above this many holes membership goes through the grid of :mod:`cspace_gym.hole_index`.
 INDEX_MIN_HOLES = 16
 
 

@@ -31,6 +31,8 @@ PAIR_CHUNK = 100_000
 COARSE, FINEST = 8, 128
 #: Refinement stops before the (cell, hole) registrations pass this many per hole (plus 10^5).
 MAX_REGISTRATIONS_PER_HOLE = 64
+#: Rows of a hole used when testing whether a cell touches it.
+TEST_ROWS = 12
 _CHILDREN = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], np.int64)
 
 
@@ -88,6 +90,12 @@ class HoleIndex:
             A[which, row] = np.concatenate([holes[i].A for i in keep])
             b[which, row] = np.concatenate([holes[i].b for i in keep])
         self.A, self.b = A, b
+        # the cell test uses at most TEST_ROWS rows per hole, spread over its rows: any subset
+        # of a hole's halfspaces contains the hole, so the registrations stay a superset
+        pick = np.minimum((np.arange(min(rows, TEST_ROWS))[None, :] * np.maximum(nr, 1)[:, None]) //
+                          min(rows, TEST_ROWS), np.maximum(nr, 1)[:, None] - 1) if len(keep) else np.zeros((0, 1), int)
+        self.A_test = np.take_along_axis(A, pick[:, :, None], axis=1)
+        self.b_test = np.take_along_axis(b, pick, axis=1)
         self.mins, self.maxs = mins[keep], maxs[keep]
         self.lo, self.hi, span = lo, hi, np.maximum(hi - lo, 1e-9)
         limit = MAX_REGISTRATIONS_PER_HOLE * len(keep) + 100_000
@@ -140,9 +148,9 @@ class HoleIndex:
         big = np.flatnonzero(keep & np.any(self.maxs[hole] - self.mins[hole] > 2 * size, axis=1))
         for s in range(0, len(big), PAIR_CHUNK):
             k = big[s:s + PAIR_CHUNK]
-            A = self.A[hole[k]]
+            A = self.A_test[hole[k]]
             reach = np.einsum("krc,kc->kr", A, c[k]) - np.abs(A) @ (size / 2)
-            keep[k] = np.all(reach <= self.b[hole[k]] + 1e-9, axis=1)
+            keep[k] = np.all(reach <= self.b_test[hole[k]] + 1e-9, axis=1)
         return ijk[keep], hole[keep]
 
     def _cells(self, x: FloatArray, shape: np.ndarray) -> np.ndarray:

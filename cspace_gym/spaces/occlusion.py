@@ -209,7 +209,7 @@ def _exact_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, in
                 holes.append(space.convex)
                 continue
             if by_triangles:                        # exact, view-cone culled (triangle_shadows)
-                holes += triangle_holes(g_eff, body.triangle_set, [off for *_, off in settings], c0, r,
+                holes += triangle_holes(g_eff, body.triangle_set, [(off, eps) for _, off, eps in offsets], c0, r,
                                         space.convex.vertices)
                 continue
             for P, Q in zip(body.piece_polytopes, body.pieces):

@@ -4,11 +4,15 @@ The count is what the budget (:class:`cspace_gym.budget.Budget.max_holes`) is ch
 against, so that a scene that would produce millions of shadows says so instead of running
 out of memory. It is an *upper bound* computed from cheap vectorised tests only:
 
-* a convex-piece body: surface points x pieces x distinct device-origin offsets;
+* a convex-piece body: surface points x pieces x offset entries;
 * a triangle body (:mod:`cspace_gym.spaces.triangle_shadows`): per surface point (lifted by
   the surface tolerance along the feature normal, as for a carrying body), the triangles that
-  face it and whose cone meets the ball around every offset's device-origin region, times
-  the distinct offsets.
+  face it and whose cone meets the ball around every entry's device-origin region, times the
+  entries.
+
+The offset entries are those of :func:`cspace_gym.spaces.occlusion.occlusion_holes`: one per
+distinct device offset for an orientation set, one per device for a certified range (its
+holes are swept over the offsets of the whole range).
 """
 from __future__ import annotations
 
@@ -37,7 +41,7 @@ class HoleEstimate:
     @property
     def how(self) -> str:
         parts = ", ".join(f"{k}: {v}" for k, v in self.per_body.items())
-        return (f"upper bound over {self.points} surface points x {self.offsets} distinct device offsets, "
+        return (f"upper bound over {self.points} surface points x {self.offsets} device offset entries, "
                 f"per body {parts}")
 
 
@@ -50,10 +54,13 @@ def device_offsets(space: CSpace, sensor: Sensor, devices: Sequence[str] | None)
 
 
 def estimate_holes(space: CSpace, sensor: Sensor, features: Sequence[Feature], bodies: Sequence[Body], *,
-                   devices: Sequence[str] | None = None, surface_tolerance: float = 0.5) -> HoleEstimate:
+                   devices: Sequence[str] | None = None, surface_tolerance: float = 0.5,
+                   swept: bool = False) -> HoleEstimate:
     """Upper bound of ``len(occlusion_holes(space, sensor, features, bodies, devices=devices))``
-    for the exact method (see the module doc)."""
+    for the exact method (see the module doc); ``swept``: the space is a certified range's."""
     offs = device_offsets(space, sensor, devices)
+    n_devices = len(sensor.device_names if devices is None else list(devices))
+    entries = n_devices if swept else len(offs)
     V = space.convex.vertices
     lo, hi = V.min(axis=0), V.max(axis=0)
     c0, r = (lo + hi) / 2, float(np.linalg.norm(hi - lo) / 2)
@@ -68,7 +75,7 @@ def estimate_holes(space: CSpace, sensor: Sensor, features: Sequence[Feature], b
             for g in pts:
                 idx, _ = facing(g, ts)
                 n += int(meets_ball(g, ts.subset(idx), c0 + mid, r + spread).sum())
-            per_body[body.name] = n * len(offs)
+            per_body[body.name] = n * entries
         else:
-            per_body[body.name] = len(pts) * len(body.pieces) * len(offs)
-    return HoleEstimate(int(sum(per_body.values())), len(pts), len(offs), per_body)
+            per_body[body.name] = len(pts) * len(body.pieces) * entries
+    return HoleEstimate(int(sum(per_body.values())), len(pts), entries, per_body)

@@ -19,8 +19,15 @@ vertex of the region (the C-space before C6, moved to the device) outside it. Te
 are a partial separating-axis test: they drop only shadows that miss the region, so the holes
 are still exact; what remains is what the ray-casting tests check.
 
-Identical holes are made once: device settings with the same origin offset (every orientation
-of the positioning frame's own device) share their shadows.
+Device offsets. The device origin is the position plus an offset; the holes come per offset
+entry of :func:`cspace_gym.spaces.occlusion.occlusion_holes`: one distinct offset of an
+orientation set (the shadow translated by it: exact), or a certified range's cover (offsets
+(k, 3) whose hull grown by eps contains the offset of every orientation of the range). For a
+cover the hole is the swept shadow ``shadow - (box + ball(eps))``, box the cover's bounding
+box in its principal axes (at most eight corners; the offsets of a rotation range lie on a
+thin spherical patch): the qhull hull of the six corners shifted by the box corners, its
+facets moved out by eps. It is sound over the whole range and nearly as tight as the cover
+(a hole per triangle; the union of the swept triangle shadows is the swept shadow of the body).
 """
 from __future__ import annotations
 
@@ -30,6 +37,7 @@ from typing import Sequence
 import numpy as np
 
 from ..hole_index import SpannedPolytope
+from ..polytope import Polytope
 from ..types import FloatArray
 
 #: A triangle within this distance (mm) of the plane through g is seen edge-on: no shadow
@@ -98,18 +106,30 @@ def facing(g: FloatArray, ts: TriangleSet) -> tuple[np.ndarray, FloatArray]:
     return idx, d[idx]
 
 
-def culled_triangles(g: FloatArray, ts: TriangleSet, dist: FloatArray, centre: FloatArray, radius: float,
-                     region: FloatArray) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray]:
-    """Of the triangles ``ts`` facing ``g`` at distances ``dist``, those whose shadow can meet
-    the device-origin region: its vertices ``region`` ((k, 3) float) inside the ball
-    (``centre``, ``radius``). Returns the kept indices into ``ts`` and, per kept triangle,
-    its shadow's (5, 3) rows, (5,) offsets and its reach T (see the module doc)."""
-    keep = np.flatnonzero(meets_ball(g, ts, centre, radius))
+def culled_triangles(g: FloatArray, ts: TriangleSet, dist: FloatArray, offsets: FloatArray, eps: float,
+                     centre: FloatArray, radius: float, region: FloatArray
+                     ) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray]:
+    """Of the triangles ``ts`` facing ``g`` at distances ``dist``, those whose shadow, moved
+    into positioning-frame coordinates by every device offset of ``offsets`` ((k, 3): the
+    device origin is the position plus an offset in ``hull(offsets)`` grown by ``eps``), can
+    meet the positioning-frame region: its vertices ``region`` ((m, 3) float) inside the ball
+    (``centre``, ``radius``). Returns the kept indices into ``ts``, per kept triangle its
+    hole's (5, 3) rows and (5,) offsets in positioning-frame coordinates, and the shadow's
+    reach T.
+
+    The rows are ``{x : a_i . x <= b_i + max_k(-a_i . offset_k) + eps}`` for the shadow's rows
+    (a_i, b_i): exactly the translated shadow for one offset and eps 0, otherwise a superset
+    of ``shadow - (hull(offsets) + ball(eps))`` used for culling only (it can be much larger
+    than the swept shadow for a thin triangle, whose nearly parallel side planes move far)."""
+    mid = (offsets.min(axis=0) + offsets.max(axis=0)) / 2
+    rr = radius + float(np.max(np.linalg.norm(offsets - mid, axis=1))) + eps
+    keep = np.flatnonzero(meets_ball(g, ts, centre + mid, rr))
     if len(keep) == 0:
         return keep, np.zeros((0, 5, 3)), np.zeros((0, 5)), np.zeros(0)
-    D = float(np.linalg.norm(centre - g))
-    reach = np.maximum(1.0, (D + radius) / dist[keep]) * (1 + 1e-6) + 1e-6
+    D = float(np.linalg.norm(centre + mid - g))
+    reach = np.maximum(1.0, (D + rr) / dist[keep]) * (1 + 1e-6) + 1e-6
     A, b = shadow_rows(g, ts.tri[keep], ts.normals[keep], reach)
+    b = b + np.max(-np.einsum("tkc,oc->tko", A, offsets), axis=2) + eps
     # (3) the ball outside one facet, (4) every region vertex outside one facet
     ok = np.min(b - A @ centre, axis=1) >= -radius
     if len(region) and ok.any():
@@ -120,7 +140,8 @@ def culled_triangles(g: FloatArray, ts: TriangleSet, dist: FloatArray, centre: F
 
 def shadow_rows(g: FloatArray, tri: FloatArray, normals: FloatArray, reach: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Halfspaces ``A x <= b`` ((t, 5, 3), (t, 5)) of the truncated shadows of triangles
-    ``tri`` (t, 3, 3) with outward ``normals`` facing ``g``, up to parameter ``reach`` (t,)."""
+    ``tri`` (t, 3, 3) with outward ``normals`` facing ``g``, up to parameter ``reach`` (t,):
+    row 0 the triangle's plane, row 1 the far cap, rows 2-4 the planes through g and an edge."""
     t = len(tri)
     A = np.empty((t, 5, 3))
     b = np.empty((t, 5))
@@ -140,27 +161,51 @@ def shadow_rows(g: FloatArray, tri: FloatArray, normals: FloatArray, reach: Floa
     return A / nrm[:, :, None], b / nrm
 
 
-def triangle_holes(g: FloatArray, triangles: TriangleSet, offsets: Sequence[FloatArray], centre: FloatArray,
-                   radius: float, region: FloatArray) -> list[SpannedPolytope]:
-    """Exact shadow holes of one surface point ``g`` and one body's triangles, one set per
-    distinct device-origin offset, in positioning-frame coordinates (``shadow - offset``).
-    ``centre``, ``radius``, ``region``: bounding ball and vertices of the positioning-frame
-    region (the C-space before C6)."""
+def _cover_corners(points: FloatArray) -> FloatArray:
+    """At most eight points whose hull contains ``points``: the corners of their bounding box
+    in their principal axes (a rotation range's offsets lie on a thin spherical patch, so the
+    box adds little: its sagitta); the points themselves when there are at most eight."""
+    if len(points) <= 8:
+        return points
+    m = points.mean(axis=0)
+    _, _, Vt = np.linalg.svd(points - m, full_matrices=False)
+    local = (points - m) @ Vt.T
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    return m + corners @ Vt
+
+
+def triangle_holes(g: FloatArray, triangles: TriangleSet, offsets: Sequence[tuple[FloatArray, float]],
+                   centre: FloatArray, radius: float, region: FloatArray) -> list[SpannedPolytope]:
+    """Exact shadow holes of one surface point ``g`` and one body's triangles, in
+    positioning-frame coordinates: for each entry ``(offsets (k, 3), eps)`` of device-origin
+    offsets (one offset: the shadow translated by it, exact; a certified range's cover: the
+    shadow swept over it, see :func:`culled_triangles`). ``centre``, ``radius``, ``region``:
+    bounding ball and vertices of the positioning-frame region (the C-space before C6)."""
     front, dist = facing(g, triangles)
-    offs = unique_offsets(offsets)
+    entries = [(np.asarray(o, float).reshape(-1, 3), float(e)) for o, e in offsets]
+    if not entries or len(front) == 0:
+        return []
     ts = triangles.subset(front)
-    # one cone test against the ball around every offset's ball, then per offset on the rest
-    mid = (offs.min(axis=0) + offs.max(axis=0)) / 2
-    spread = float(np.max(np.linalg.norm(offs - mid, axis=1)))
+    # one cone test against a ball around every entry's device-origin region, then per entry
+    allo = np.vstack([o for o, _ in entries])
+    mid = (allo.min(axis=0) + allo.max(axis=0)) / 2
+    spread = float(np.max(np.linalg.norm(allo - mid, axis=1))) + max(e for _, e in entries)
     near = np.flatnonzero(meets_ball(g, ts, centre + mid, radius + spread))
     ts, dist = ts.subset(near), dist[near]
     holes = []
-    for off in offs:
-        idx, A, b, reach = culled_triangles(g, ts, dist, centre + off, radius, region + off)
+    for off, eps in entries:
+        idx, A, b, reach = culled_triangles(g, ts, dist, off, eps, centre, radius, region)
         if len(idx) == 0:
             continue
-        b = b - np.einsum("tkc,c->tk", A, off)
         T3 = ts.tri[idx]
-        corners = np.concatenate([T3, g + reach[:, None, None] * (T3 - g)], axis=1) - off
-        holes += [SpannedPolytope(A[k], b[k], corners[k], normalize=False) for k in range(len(idx))]
+        corners = np.concatenate([T3, g + reach[:, None, None] * (T3 - g)], axis=1)   # (t, 6, 3)
+        if len(off) == 1 and eps == 0.0:                 # a translated shadow: exact
+            holes += [SpannedPolytope(A[k], b[k], corners[k] - off[0], normalize=False) for k in range(len(idx))]
+            continue
+        ext = _cover_corners(off)                        # a box around the cover: at most 8 points
+        for k in range(len(idx)):                        # swept: hull of the shifted corners, grown by eps
+            H = Polytope.from_points((corners[k][:, None, :] - ext[None]).reshape(-1, 3))
+            V = H.vertices
+            holes.append(SpannedPolytope(H.A, H.b + eps, np.vstack([V - eps, V + eps]), normalize=False))
     return holes
