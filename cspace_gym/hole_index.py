@@ -115,8 +115,8 @@ class HoleIndex:
         while True:
             size = (self.hi - self.lo) / shape
             big = np.any(self.maxs[hole] - self.mins[hole] > 2 * size, axis=1)
-            if shape[0] >= FINEST or not big.any():
-                big[:] = False
+            if shape[0] >= FINEST or not big.any() or 8 * int(big.sum()) > 4 * limit:
+                big[:] = False                   # finest, nothing to split, or surely over the limit
             else:
                 kids = (ijk[big][:, None, :] * 2 + _CHILDREN[None]).reshape(-1, 3)
                 kid_hole = np.repeat(hole[big], 8)
