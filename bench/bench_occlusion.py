@@ -6,7 +6,14 @@ volume with manifold3d, the exact C6 end to end, the paper's ray-grid method at 
 the ray-casting ground truth for 10^4 poses. Each figure is given as a ratio against C3
 measured in the same run (this machine is noisy). Paper: ray casting 0.7 s, C6 1.32 s.
 
-    python bench/bench_occlusion.py [--repeat 20]
+``--many-holes`` adds the many-holes case: the space of the machined scene's deepest pocket
+feature (p4_floor) seen at a 25 deg tilt, valid for an orientation set of 27 orientations
+(+-5 deg per axis about it, step 5; a set, not a certified range, so every distinct projector
+offset gets its own shadows) so that camera and projector shadows give about 10^4 convex holes; times building
+the hole index, sampling 1 000 poses (target 1 s) and the same membership test by the plain
+loop over the holes on 2 000 points (the reference for the index), in one run.
+
+    python bench/bench_occlusion.py [--repeat 20] [--many-holes]
 """
 from __future__ import annotations
 
@@ -25,12 +32,69 @@ PAPER_C6_S = 1.32
 TARGET_S = 0.050
 
 
+def many_holes() -> dict:
+    """Sampling from a space with >= 10^4 holes (see the module doc)."""
+    import time
+
+    from cspace_gym.integrate import integrate
+    from cspace_gym.orientation import OrientationRange
+    from cspace_gym.scene import load_scene
+
+    scene = load_scene("machined")
+    f = scene.feature("p4_floor")
+    box = OrientationRange(np.array([-5.0, 20.0, -5.0]), np.array([5.0, 30.0, 5.0]))
+    R = world_rotations(f.rotation, box.grid(5.0))
+    t = time.perf_counter()
+    res = integrate(scene.sensor, [f], R, bodies=[scene.object_body, *scene.occluders], volumes=False)
+    t_int = time.perf_counter() - t
+    space = res.space()
+    fresh = type(space)(space.convex, space.rotations, space.frame, space.label, space.holes, space.regions)
+    t = time.perf_counter()
+    fresh.sample(1, np.random.default_rng(0))          # builds the index once
+    t_index = time.perf_counter() - t
+    t = time.perf_counter()
+    fresh.sample_poses(1000, np.random.default_rng(1))
+    t_sample = time.perf_counter() - t
+    P = space.convex.sample(2000, np.random.default_rng(2))
+    t = time.perf_counter()
+    a = fresh.contains(P)
+    t_idx = time.perf_counter() - t
+    t = time.perf_counter()
+    b = space.convex.contains(P)
+    for h in space.holes:
+        b &= ~h.contains(P)
+    t_loop = time.perf_counter() - t
+    assert np.array_equal(a, b)
+    n = len(space.holes)
+    # the same on 10^4 small random convex holes (hulls of 8 points, sd 1.5 mm) in a 100 mm cube
+    from cspace_gym.cspace import CSpace
+    from cspace_gym.polytope import Polytope
+
+    rng = np.random.default_rng(0)
+    small = [Polytope.from_points(c + rng.normal(size=(8, 3)) * 1.5) for c in rng.uniform(0, 100, (10_000, 3))]
+    cube = CSpace(Polytope.box([0, 0, 0], [100, 100, 100]), np.eye(3)[None], holes=small)
+    t = time.perf_counter()
+    cube.sample(1, np.random.default_rng(0))
+    t_small_index = time.perf_counter() - t
+    t = time.perf_counter()
+    cube.sample_poses(1000, np.random.default_rng(1))
+    t_small = time.perf_counter() - t
+    print(f"10^4 small random holes: index build {t_small_index:.2f} s, sampling 1000 poses {t_small:.3f} s "
+          f"(target 1 s with the build: {'met' if t_small_index + t_small <= 1.0 else 'MISSED'})")
+    print(f"many holes: {n} holes (integration {t_int:.1f} s); index build {t_index:.2f} s; sampling 1000 poses "
+          f"{t_sample:.3f} s (+ build {t_index + t_sample:.2f} s; target 1 s: "
+          f"{'met' if t_index + t_sample <= 1.0 else 'MISSED'}); contains on 2000 points: index {t_idx * 1e3:.1f} ms, "
+          f"plain loop {t_loop * 1e3:.0f} ms ({t_loop / max(t_idx, 1e-9):.0f}x)")
+    return {"holes": n, "index_s": t_index, "sample_s": t_sample, "contains_index_s": t_idx, "loop_s": t_loop}
 
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=20)
+    ap.add_argument("--many-holes", action="store_true", help="only the >= 10^4-hole sampling case")
     args = ap.parse_args(argv)
+    if args.many_holes:
+        return many_holes()
     s1 = comet_pro_ae(projector=False)
     f1 = Feature.from_euler("f1", [0, 0, 0], length=50.0)
     R = world_rotations(f1.rotation, [[0, 15, 0]])
