@@ -7,8 +7,8 @@ uniform in the convex part by tetrahedral decomposition with rejection of the ho
 manifold3d is only used where a mesh is needed (export, and the volume of a space with few
 holes).
 
-Many holes. Membership and sampling test each point only against the holes whose boxes
-contain it (an R-tree, :mod:`cspace_gym.hole_index`) once there are more than
+Many holes. Membership and sampling test each point only against the holes registered in
+its cell of an octree-refined grid (:mod:`cspace_gym.hole_index`) once there are more than
 :data:`INDEX_MIN_HOLES`. The volume is exact (qhull, or a manifold3d Boolean) up to
 ``budget.exact_volume_max_holes`` holes and a seeded Monte Carlo estimate with its standard
 error above (:meth:`CSpace.volume_estimate`); a mesh (export) is refused above
@@ -282,7 +282,7 @@ class CSpace:
 
 #: A convex part with more rows than this is reduced to its facets for membership (with holes).
 REDUCE_MIN_ROWS = 64
-#: Above this many holes membership goes through the R-tree of :mod:`cspace_gym.hole_index`.
+#: Above this many holes membership goes through the grid of :mod:`cspace_gym.hole_index`.
 INDEX_MIN_HOLES = 16
 
 
