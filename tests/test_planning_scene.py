@@ -120,6 +120,14 @@ def test_plan_command_json_and_outputs(tmp_path, capsys):
     assert "no feature" in capsys.readouterr().err
 
 
+def _outside_all(holes, pts):
+    """Points in no hole (each hole's own halfspace test)."""
+    free = np.ones(len(pts), bool)
+    for h in holes:
+        free &= ~h.contains(pts)
+    return free
+
+
 def test_shared_shadows_match_occlusion_holes(scene):
     """The plan-wide truncated shadows (planning.shadows) remove the same positions as
     occlusion_holes inside a pocket-floor feature's space."""
@@ -135,10 +143,10 @@ def test_shared_shadows_match_occlusion_holes(scene):
     blocked = 0
     for r in range(len(R)):
         space = integrate(scene.sensor, [f], R[r:r + 1], occlusion=None, volumes=False).space()
-        ours = space.subtract(*cache.holes(f, [scene.object_body], space, oracle.device_offsets(space)))
-        ref = space.subtract(*occlusion_holes(space, scene.sensor, [f], [scene.object_body]))
+        ours = cache.holes(f, [scene.object_body], space, oracle.device_offsets(space))
+        ref = occlusion_holes(space, scene.sensor, [f], [scene.object_body])
         pts = space.convex.sample(3000, rng)
-        a, b = ours.contains(pts), ref.contains(pts)
+        a, b = _outside_all(ours, pts), _outside_all(ref, pts)
         assert (a == b).mean() >= 0.999, r
         blocked += int((~b).sum())
     assert blocked > 100                                     # the pocket walls do hide the floor
