@@ -8,6 +8,7 @@ import sys
 
 from cspace_gym.commands import add_demo, add_sample
 from envs.commands import add_tasks, add_verify
+from envs.robot_view import robot_at_viewpoint
 from envs.plan_command import add_plan
 from agents.evaluate import add_evaluate
 from agents.train import add_train
@@ -16,8 +17,8 @@ from agents.train import add_train
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="cspace-gym", description="Feature-based C-spaces for sensor viewpoints.")
     sub = ap.add_subparsers(dest="command", required=True)
-    add_demo(sub)
-    add_sample(sub)
+    add_demo(sub, robot_view=robot_at_viewpoint)
+    add_sample(sub, robot_view=robot_at_viewpoint)
     add_verify(sub)
     add_tasks(sub)
     add_plan(sub)

@@ -12,15 +12,17 @@ from pathlib import Path
 import numpy as np
 
 
-def add_demo(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="compute and verify the joint C-spaces of a scene, write GLB/STL/PNG/JSON")
+def add_demo(sub: argparse._SubParsersAction, robot_view=None) -> None:
+    """``robot_view``: see :func:`cspace_gym.demo.write_outputs` (the console script passes the
+    simulator layer's; without it the pictures have no robot)."""
+    p = sub.add_parser("demo", help="compute and verify the joint C-spaces of a scene, write HTML/GLB/STL/PNG/JSON")
     p.add_argument("--scene", default="academic", help="built-in scene name or YAML file (default: academic)")
     p.add_argument("--out", default="out/demo", help="output directory (default: out/demo)")
     p.add_argument("--n", type=int, default=1000, help="sampled viewpoints to verify (default: 1000)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--occlusion", choices=["exact", "paper"], default="exact")
     _add_budget(p)
-    p.set_defaults(func=run_demo_command)
+    p.set_defaults(func=run_demo_command, robot_view=robot_view)
 
 
 def _add_budget(p: argparse.ArgumentParser) -> None:
@@ -54,13 +56,14 @@ def run_demo_command(args: argparse.Namespace) -> int:
         print(f"cspace-gym demo: --max-holes: {exc}", file=sys.stderr)
         return 2
     try:
-        run_demo(args.scene, args.out, n=args.n, seed=args.seed, occlusion=args.occlusion, budget=budget)
+        run_demo(args.scene, args.out, n=args.n, seed=args.seed, occlusion=args.occlusion, budget=budget,
+                 robot_view=args.robot_view)
     except BudgetExceeded as exc:
         return _over_budget("demo", exc)
     return 0
 
 
-def add_sample(sub: argparse._SubParsersAction) -> None:
+def add_sample(sub: argparse._SubParsersAction, robot_view=None) -> None:
     p = sub.add_parser("sample", help="draw poses uniformly from a scene's joint C-space")
     p.add_argument("--scene", required=True, help="built-in scene name or YAML file")
     p.add_argument("--feature", action="append", default=None, metavar="NAME",
@@ -68,15 +71,18 @@ def add_sample(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--n", type=int, required=True, help="number of poses")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", required=True, metavar="OUT", help="output JSON file")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="also write scene.html / scene.glb / scene.png: the joint C-space and the poses as camera glyphs")
     _add_budget(p)
-    p.set_defaults(func=run_sample_command)
+    p.set_defaults(func=run_sample_command, robot_view=robot_view)
 
 
 def sample_scene(scene_name: str, features: list[str] | None, n: int, seed: int,
-                 budget=None) -> tuple[dict, str | None]:
+                 budget=None, out_dir: str | Path | None = None, robot_view=None) -> tuple[dict, str | None]:
     """Poses of the reference device frame drawn uniformly from the joint C-space.
     ``volume_mm3`` is exact or a seeded Monte Carlo estimate (``volume_method``, with its
-    standard error ``volume_se_mm3``); see :meth:`cspace_gym.cspace.CSpace.volume_estimate`."""
+    standard error ``volume_se_mm3``); see :meth:`cspace_gym.cspace.CSpace.volume_estimate`.
+    ``out_dir``: also write the picture files (:func:`write_sample_pictures`)."""
     from .integrate import integrate_scene
     from .scene import load_scene
 
@@ -96,7 +102,30 @@ def sample_scene(scene_name: str, features: list[str] | None, n: int, seed: int,
         return {**out, "volume_mm3": 0.0}, res.steps[-1].constraint
     poses = space.sample_poses(n, np.random.default_rng(seed))
     out["poses"] = poses.reshape(n, 16).tolist()
+    if out_dir is not None:
+        out["outputs"] = write_sample_pictures(Path(out_dir), scene, space, poses, robot_view)
     return out, None
+
+
+def write_sample_pictures(out: Path, scene, space, poses: np.ndarray, robot_view=None) -> list[str]:
+    """scene.html / scene.glb (:func:`cspace_gym.viewer.scene_view`: the space, the first
+    :data:`cspace_gym.demo.GLYPHS` poses as camera glyphs, the frustums and robot at the first
+    pose) and scene.png (its still); returns the file names."""
+    from .demo import GLYPHS, still
+    from .viewer import scene_view
+
+    first = poses[0] if len(poses) else None
+    robot = robot_view(scene, first)[1] if (robot_view is not None and first is not None) else None
+    view = scene_view(scene, space=space, viewpoint=first, samples=poses[:GLYPHS], robot=robot,
+                      title=f"{scene.name}: {len(poses)} poses sampled from the joint C-space")
+    names = view.write(out, "scene")
+
+    def _no_still():
+        print(f"cspace-gym sample: no {out / 'scene.png'} without Chromium (scene.html has the picture)",
+              file=sys.stderr)
+
+    png = still(out / "scene.html", out / "scene.png", _no_still)
+    return names + ([png] if (out / png).exists() else [])
 
 
 def run_sample_command(args: argparse.Namespace) -> int:
@@ -111,7 +140,8 @@ def run_sample_command(args: argparse.Namespace) -> int:
         print(f"cspace-gym sample: --max-holes: {exc}", file=sys.stderr)
         return 2
     try:
-        out, emptied_by = sample_scene(args.scene, args.feature, args.n, args.seed, budget=budget)
+        out, emptied_by = sample_scene(args.scene, args.feature, args.n, args.seed, budget=budget,
+                                       out_dir=args.out, robot_view=args.robot_view)
     except BudgetExceeded as exc:
         return _over_budget("sample", exc)
     if emptied_by is not None:

@@ -5,10 +5,13 @@ breakdown, checks the 8 extreme viewpoints and ``n`` sampled viewpoints with the
 check (frustum, depth, kinematic error, incidence) and by ray casting every line of sight
 (trimesh + embree) and prints the pass rate, and writes to ``--out``:
 
-* ``scene.glb``    object, occluders, features, the joint C-space and the frustums of every
-                   device at one extreme viewpoint;
+* ``scene.html``   an interactive, self-contained 3D view (:mod:`cspace_gym.viewer`): object,
+                   occluders, each feature in its colour, the joint C-space (translucent), the
+                   frustum edges of every device and the sensor housings at one extreme viewpoint,
+                   60 sampled viewpoints as camera glyphs, the robot there, a legend with units;
+* ``scene.glb``    the same scene with the same materials and node names, for any glTF viewer;
 * ``C*.stl``       each step's C-space (cumulative, see :mod:`cspace_gym.integrate`);
-* ``scene.png``    a matplotlib picture of the same;
+* ``scene.png``    a still of ``scene.html`` (headless Chromium; a matplotlib picture without one);
 * ``summary.json`` every figure printed.
 
 The extreme viewpoints are vertices of the joint space's mesh chosen by farthest-point
@@ -35,6 +38,7 @@ from .bodies import occluders_per_feature
 from .budget import Budget
 from .check import check_viewpoint, device_poses
 from .integrate import Integration, integrate_scene
+from .viewer import CLOUD_SAMPLES, RobotView, meshable as _meshable, scene_view
 
 NUDGE_MM = 0.1
 
@@ -43,12 +47,8 @@ def _progress(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-#: Samples drawn for the picture of a space too big to mesh, and for its extreme viewpoints.
-CLOUD_SAMPLES = 2000
-
-
-def _meshable(space) -> bool:
-    return len(space.holes) <= space.budget.mesh_max_holes
+#: Sampled viewpoints drawn as camera glyphs in ``scene.html``.
+GLYPHS = 60
 
 
 def extreme_viewpoints(space, k: int = 8) -> np.ndarray:
@@ -107,10 +107,11 @@ def _joint_geometry(space):
 
 
 def write_outputs(out: Path, scene, res: Integration, viewpoint_pose: np.ndarray | None,
-                  skipped: dict | None = None) -> list[str]:
-    """Write STL/GLB/PNG; ``skipped`` (filled) names the steps whose STL was not written."""
-    import trimesh
-
+                  skipped: dict | None = None, samples: np.ndarray | None = None,
+                  robot_view: RobotView | None = None) -> list[str]:
+    """Write STL/GLB/HTML/PNG; ``skipped`` (filled) names the steps whose STL was not written.
+    ``samples``: viewpoints drawn as camera glyphs (the first :data:`GLYPHS`); ``robot_view``:
+    ``(scene, pose) -> (joints, [(name, mesh), ...])``, the robot drawn at the viewpoint."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
     skipped = {} if skipped is None else skipped
@@ -123,28 +124,32 @@ def write_outputs(out: Path, scene, res: Integration, viewpoint_pose: np.ndarray
             p = out / f"{step.constraint}.stl"
             step.space.export(str(p))
             written.append(p.name)
-    sc = trimesh.Scene()
-    sc.add_geometry(scene.object_body.mesh.copy(), geom_name="object")
-    for b in scene.occluders:
-        m = b.mesh.copy()
-        m.visual.face_colors = [230, 140, 40, 255]
-        sc.add_geometry(m, geom_name=b.name)
-    for f in scene.features:
-        pts = f.surface_points
-        sc.add_geometry(trimesh.points.PointCloud(pts, colors=[[20, 160, 20, 255]] * len(pts)), geom_name=f.name)
-    if not res.is_empty:
-        sc.add_geometry(_joint_geometry(res.space()), geom_name="joint_cspace")
-    if viewpoint_pose is not None:
-        for name in scene.sensor.device_names:
-            T = device_poses(scene.sensor, viewpoint_pose, None, name)[0]
-            fm = frustum_mesh(scene.sensor.device(name).frustum, T)
-            fm.visual.face_colors = [60, 200, 60, 60]
-            sc.add_geometry(fm, geom_name=f"frustum_{name}")
-    sc.export(str(out / "scene.glb"))
-    written.append("scene.glb")
-    _picture(out / "scene.png", scene, res, viewpoint_pose)
-    written.append("scene.png")
+    robot = None
+    if robot_view is not None and viewpoint_pose is not None:
+        robot = robot_view(scene, viewpoint_pose[0])[1]
+    view = scene_view(scene, space=None if res.is_empty else res.space(),
+                      viewpoint=None if viewpoint_pose is None else viewpoint_pose[0],
+                      samples=None if samples is None else samples[:GLYPHS], robot=robot,
+                      title=f"{scene.name}: joint C-space of {', '.join(res.features)}")
+    written += view.write(out, "scene")
+    written.append(still(out / "scene.html", out / "scene.png",
+                         lambda: _picture(out / "scene.png", scene, res, viewpoint_pose)))
     return written
+
+
+def still(page: Path, png: Path, fallback) -> str:
+    """``png``: a headless-Chromium screenshot of ``page`` (:mod:`cspace_gym.browser`); without a
+    Chromium, ``fallback()`` draws it (matplotlib) and a note says so. Returns the file name."""
+    from .browser import BrowserUnavailable, screenshot
+
+    try:
+        rep = screenshot(page, png)
+        if rep.console_errors:
+            _progress(f"[picture] {page.name}: the page logged errors: {rep.console_errors[:3]}")
+    except BrowserUnavailable as exc:
+        _progress(f"[picture] {exc}: {png.name} is a matplotlib picture instead of a screenshot of {page.name}")
+        fallback()
+    return png.name
 
 
 def _picture(path: Path, scene, res: Integration, viewpoint_pose) -> None:
@@ -193,8 +198,10 @@ def _picture(path: Path, scene, res: Integration, viewpoint_pose) -> None:
 
 
 def run_demo(scene_name: str = "academic", out: str | Path = "out/demo", n: int = 1000, seed: int = 0,
-             occlusion: str = "exact", budget: Budget | None = None) -> dict:
-    """Run the demo; returns the summary written to ``summary.json``."""
+             occlusion: str = "exact", budget: Budget | None = None, robot_view: RobotView | None = None) -> dict:
+    """Run the demo; returns the summary written to ``summary.json``. ``robot_view`` (see
+    :func:`write_outputs`) draws the robot in ``scene.html`` (the console script passes
+    :func:`envs.robot_view.robot_at_viewpoint`; this layer does not import the simulator's)."""
     from .scene import load_scene
 
     out = Path(out)
@@ -215,7 +222,7 @@ def run_demo(scene_name: str = "academic", out: str | Path = "out/demo", n: int 
                    holes=0 if res.is_empty else len(res.space().holes))
     feats = list(scene.features)
     err = scene.sensor.kinematic_error
-    pose = None
+    pose = sampled = None
     if not res.is_empty:
         joint = res.space()
         _progress(f"[demo] checking 8 extreme viewpoints and {n} sampled viewpoints by ray casting ...")
@@ -236,7 +243,7 @@ def run_demo(scene_name: str = "academic", out: str | Path = "out/demo", n: int 
         print(f"the joint C-space is empty: emptied by {res.emptied_by}")
     _progress(f"[demo] writing outputs to {out} ...")
     skipped: dict = {}
-    summary["outputs"] = write_outputs(out, scene, res, pose, skipped)
+    summary["outputs"] = write_outputs(out, scene, res, pose, skipped, sampled, robot_view)
     summary["meshes_skipped"] = skipped
     summary["seconds_total"] = time.perf_counter() - t0
     (out / "summary.json").write_text(json.dumps(summary, indent=2))

@@ -23,7 +23,7 @@ from __future__ import annotations
 import html as html_lib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -49,6 +49,10 @@ PALETTE: tuple[RGBA, ...] = ((31, 119, 180, 255), (44, 160, 44, 255), (255, 127,
 GLYPH_MM = (30.0, 24.0, 16.0)
 #: A point feature is drawn as a disc of this radius (mm); patches are lifted this much along the normal.
 POINT_FEATURE_MM, LIFT_MM = 6.0, 0.5
+#: Samples drawn for the picture of a space too big to mesh (and for its extreme viewpoints).
+CLOUD_SAMPLES = 2000
+#: ``(scene, reference-device pose) -> (joints or None, [(name, world mesh), ...])``: the robot at a viewpoint.
+RobotView = Callable[[object, FloatArray], tuple[object, list]]
 #: The lights the HTML adds to trimesh's template (which has one camera-attached directional light).
 _LIGHT_JS = "tracklight.intensity=0.9;scene.add(new THREE.HemisphereLight(0xffffff,0x606060,0.55));"
 _LIGHT_ANCHOR = "scene.add(tracklight);"
@@ -101,6 +105,16 @@ class View:
         path.colors = np.tile(np.asarray(rgba, np.uint8), (len(path.entities), 1))
         self.scene.add_geometry(path, node_name=name, geom_name=name)
         self._legend(label, rgba)
+
+    def add_points(self, name: str, points: FloatArray, rgba: RGBA, label: str | None = None) -> None:
+        """(n, 3) points (glTF POINTS) in one colour."""
+        import trimesh
+
+        P = np.asarray(points, float).reshape(-1, 3)
+        if len(P):
+            self.scene.add_geometry(trimesh.PointCloud(P, colors=np.tile(np.asarray(rgba, np.uint8), (len(P), 1))),
+                                    node_name=name, geom_name=name)
+            self._legend(label, rgba)
 
     def glb(self) -> bytes:
         return self.scene.export(file_type="glb")
@@ -159,6 +173,12 @@ def legend_html(title: str, legend: Sequence[tuple[str, RGBA]]) -> str:
             '<div style="color:#555;margin-bottom:4px">units: mm &middot; world = robot base frame, z up</div>'
             f'{rows}<div style="color:#777;margin-top:4px">drag: rotate &middot; scroll: zoom &middot; '
             'right-drag: pan</div></div>')
+
+
+def meshable(space) -> bool:
+    """Whether the space's mesh is within its budget (:mod:`cspace_gym.budget`: the mesh is a
+    Boolean of the convex part and every hole)."""
+    return len(space.holes) <= space.budget.mesh_max_holes
 
 
 # ---------------------------------------------------------------------------------------------- geometry
@@ -248,7 +268,12 @@ def scene_view(scene, *, space=None, viewpoint: FloatArray | None = None, sample
             continue
         view.add_mesh(f"feature_{f.name}", feature_mesh(f), PALETTE[k % len(PALETTE)], f"feature {f.name}")
     if space is not None and not space.is_empty:
-        view.add_mesh("joint_cspace", space.to_trimesh(), CSPACE, "joint C-space (positions of the lens)")
+        label = f"joint C-space (positions of the {space.frame if space.frame != scene.sensor.reference else 'lens'})"
+        if meshable(space):
+            view.add_mesh("joint_cspace", space.to_trimesh(), CSPACE, label)
+        else:   # beyond the mesh budget: seeded samples instead of a Boolean of every hole
+            view.add_points("joint_cspace", space.sample(CLOUD_SAMPLES, np.random.default_rng(0)),
+                            (*CSPACE[:3], 255), f"{label}, {CLOUD_SAMPLES} samples")
     if samples is not None and len(samples):
         view.add_mesh("sampled_viewpoints", camera_glyphs(samples), SAMPLE, f"{len(samples)} sampled viewpoints")
     if viewpoint is not None:

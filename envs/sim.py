@@ -277,6 +277,12 @@ class Simulator:
         pos, quat = pose_to_pos_quat(pose_mm)
         self._p.resetBasePositionAndOrientation(self._bodies[name], pos, quat)
 
+    def set_color(self, name: str, rgba) -> None:
+        """Visual colour (RGBA in [0, 1]) of every link of a body; rendering only, no physics."""
+        uid = self._bodies[name]
+        for link in range(-1, self._p.getNumJoints(uid)):
+            self._p.changeVisualShape(uid, link, rgbaColor=[float(c) for c in rgba])
+
     def joint_angles(self, name: str) -> np.ndarray:
         uid = self._bodies[name]
         return np.degrees([self._p.getJointState(uid, j)[0] for j in self._joints[name]])

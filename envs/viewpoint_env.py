@@ -11,7 +11,7 @@ from .observation import (depth_vector, observation_space, outcome_vectors, sens
 from .outcome import check_confirm, evaluate_pose, outcome_info
 from .render import RenderCheck
 from .reward import REWARD_MODES, SHAPING, STEP_COST, reward
-from .scene_camera import scene_image
+from .scene_camera import RENDER_SIZE, check_render_size, feature_status, scene_image
 from .tasks import base_scene, fixed_task, randomised_task, task_statistics
 
 __all__ = ["ViewpointSearchEnv", "STEP_COST", "SHAPING"]
@@ -79,7 +79,11 @@ class ViewpointSearchEnv(gym.Env):
     (built-in name or YAML path; default academic / comet for randomised), ``features``
     (pinned target names), ``reward_mode`` ("sparse" | "dense"), ``action_mode`` ("absolute" |
     "delta"), ``horizon`` (steps per episode, default 20), ``obs_depth``, ``render_mode`` ("rgb_array" |
-    "depth_array"), ``confirm`` ("render", the default: the reward as defined, confirmed by
+    "depth_array"), ``render_size`` ((width, height) of the ``rgb_array`` frame, default 640 x 480:
+    a scene camera framing the part, the target features and the reference device's frustum, the
+    features coloured by their outcome at the current pose: green acquired, red occluded, orange
+    outside the frustum or another view constraint, grey before the first step;
+    :mod:`envs.scene_camera`), ``confirm`` ("render", the default: the reward as defined, confirmed by
     rendering | "analytic": exact C-space membership, IK and collision, no rendering -- the fast
     training mode; ``info["confirm"]`` says which, ``info["render_ok"]`` is then None).
     ``reset(options=...)``: ``scene``, ``features``, ``allow_unsolvable``.
@@ -115,7 +119,8 @@ class ViewpointSearchEnv(gym.Env):
     def __init__(self, task: str = "fixed", multi: bool = False, scene: str | None = None, features=None,
                  reward_mode: str = "sparse", action_mode: str = "absolute", horizon: int = 20,
                  obs_depth: bool = False, render_mode: str | None = None, confirm: str = "render",
-                 tasks=None, split: str = "train", level: str | None = None):
+                 tasks=None, split: str = "train", level: str | None = None,
+                 render_size: tuple[int, int] = RENDER_SIZE):
         if task not in ("fixed", "randomised"):
             raise ValueError(f"task must be 'fixed' or 'randomised', got {task!r}")
         if reward_mode not in REWARD_MODES:
@@ -127,7 +132,8 @@ class ViewpointSearchEnv(gym.Env):
             raise ValueError(f"horizon must be an integer >= 1 (steps per episode), got {horizon!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
-        self._kwargs = dict(task=task, multi=multi, scene=scene, features=features, reward_mode=reward_mode,
+        self.render_size = check_render_size(render_size)
+        self._kwargs = dict(render_size=self.render_size, task=task, multi=multi, scene=scene, features=features, reward_mode=reward_mode,
                             action_mode=action_mode, horizon=horizon, obs_depth=obs_depth,
                             render_mode=render_mode, confirm=confirm, tasks=tasks, split=split, level=level)
         self.task_kind, self.multi, self.features = task, bool(multi), features
@@ -332,7 +338,9 @@ class ViewpointSearchEnv(gym.Env):
         if self.render_mode == "depth_array":
             depth, _ = self.renderer.device_image(self.base.sensor.reference, width=160)
             return np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
-        return scene_image(self.cell, self.task)
+        w, h = self.render_size
+        status = feature_status(self.task, self.reached_pose) if self.task is not None and self._steps else {}
+        return scene_image(self.cell, self.task, status, width=w, height=h)
 
     def close(self):
         if not self._closed:
