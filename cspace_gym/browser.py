@@ -44,6 +44,7 @@ class PageReport:
     """What the page did: console errors (``console.error`` and uncaught exceptions), the PNG."""
 
     png: Path
+    value: object = None
     console_errors: list[str] = field(default_factory=list)
     console_messages: list[str] = field(default_factory=list)
     seconds: float = 0.0
@@ -141,9 +142,11 @@ def _console_text(params: dict) -> str:
 
 
 def screenshot(page: str | Path, png: str | Path, width: int = 1000, height: int = 700,
-               settle_s: float = SETTLE_S, timeout_s: float = TIMEOUT_S) -> PageReport:
+               settle_s: float = SETTLE_S, timeout_s: float = TIMEOUT_S, evaluate: str | None = None) -> PageReport:
     """Load the local HTML file ``page`` in headless Chromium, wait ``settle_s`` after its load
-    event, save a ``width`` x ``height`` PNG to ``png``; console errors are reported, not raised."""
+    event, save a ``width`` x ``height`` PNG to ``png``; console errors are reported, not raised.
+    ``evaluate``: a JavaScript expression evaluated in the page after the screenshot; its JSON
+    value is the report's ``value``."""
     page, png = Path(page).resolve(), Path(png)
     if not page.is_file():
         raise FileNotFoundError(f"screenshot: no such page {page}")
@@ -174,6 +177,12 @@ def screenshot(page: str | Path, png: str | Path, width: int = 1000, height: int
             cdp.wait_event("Page.loadEventFired", timeout=timeout_s)
             cdp.pump(settle_s)
             shot = cdp.send("Page.captureScreenshot", {"format": "png"}, session=sid, timeout=timeout_s)
+            value = None
+            if evaluate is not None:
+                res = cdp.send("Runtime.evaluate", {"expression": evaluate, "returnByValue": True}, session=sid)
+                if "exceptionDetails" in res:
+                    raise RuntimeError(f"screenshot: evaluating {evaluate!r}: {res['exceptionDetails'].get('text')}")
+                value = res.get("result", {}).get("value")
             cdp.pump(0.2)
         finally:
             try:
@@ -189,7 +198,7 @@ def screenshot(page: str | Path, png: str | Path, width: int = 1000, height: int
             os.close(to_child_w)
     png.parent.mkdir(parents=True, exist_ok=True)
     png.write_bytes(base64.b64decode(shot["data"]))
-    report = PageReport(png=png, seconds=time.perf_counter() - t0)
+    report = PageReport(png=png, value=value, seconds=time.perf_counter() - t0)
     for e in cdp.events:
         method, params = e.get("method"), e.get("params", {})
         if method == "Runtime.consoleAPICalled":

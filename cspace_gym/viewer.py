@@ -297,7 +297,7 @@ def plan_view(scene, viewpoints: Sequence[tuple[FloatArray, Sequence[str]]], *, 
     """A viewpoint plan: viewpoint k (``(pose, features)``, reference-device pose) gets colour
     k: its camera glyph, every device's frustum edges and the features it acquires; features no
     viewpoint acquires are black. ``tour`` (an order of the viewpoints) is drawn as a polyline
-    through the lens positions, from ``home`` (a position, mm) when given."""
+    through the lens positions, from and back to ``home`` (a position, mm) when given."""
     view = View(title or f"{scene.name}: {len(viewpoints)} viewpoints")
     _add_bodies(view, scene)
     owner = {}
@@ -316,8 +316,8 @@ def plan_view(scene, viewpoints: Sequence[tuple[FloatArray, Sequence[str]]], *, 
         _add_frustums(view, scene, T, f"viewpoint{k + 1}", c, label)
     if tour is not None and len(tour):
         pts = [np.asarray(viewpoints[i][0], float)[:3, 3] for i in tour]
-        if home is not None:
-            pts = [np.asarray(home, float)] + pts
+        if home is not None:            # the robot leaves home and returns to it
+            pts = [np.asarray(home, float)] + pts + [np.asarray(home, float)]
         pts = np.asarray(pts)
         view.add_segments("tour", np.stack([pts[:-1], pts[1:]], axis=1), TOUR, "tour (order of the viewpoints)")
     _add_robot(view, robot)

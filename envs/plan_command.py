@@ -91,10 +91,12 @@ def run_plan_command(args: argparse.Namespace) -> int:
     if args.out:
         from cspace_gym.planning.picture import write_plan_outputs
 
-        write_plan_outputs(Path(args.out), scene, plan, text)
+        base, mount = np.asarray(scene.robot.base, float), np.asarray(scene.robot.mount, float)
+        home = (base @ fanuc.forward_kinematics(np.asarray(HOME_DEG, float)) @ mount)[:3, 3]
+        write_plan_outputs(Path(args.out), scene, plan, text, home_position=home)
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(out, indent=1))
     print(text)
-    print(f"wrote {args.json}" + (f" and plan.glb, plan.png, plan.txt to {args.out}" if args.out else "")
+    print(f"wrote {args.json}" + (f" and plan.html, plan.glb, plan.png, plan.txt to {args.out}" if args.out else "")
           + f" ({plan.seconds:.2f} s)")
     return 0

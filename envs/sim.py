@@ -277,6 +277,16 @@ class Simulator:
         pos, quat = pose_to_pos_quat(pose_mm)
         self._p.resetBasePositionAndOrientation(self._bodies[name], pos, quat)
 
+    def link_aabb(self, name: str, link_name: str) -> tuple[np.ndarray, np.ndarray]:
+        """World axis-aligned bounding box (lo, hi), mm, of one link's shapes (pybullet's AABB)."""
+        uid = self._bodies[name]
+        index = -1
+        for j in range(self._p.getNumJoints(uid)):
+            if self._p.getJointInfo(uid, j)[12].decode() == link_name:
+                index = j
+        lo, hi = self._p.getAABB(uid, index)
+        return np.asarray(lo) * 1000.0, np.asarray(hi) * 1000.0
+
     def set_color(self, name: str, rgba) -> None:
         """Visual colour (RGBA in [0, 1]) of every link of a body; rendering only, no physics."""
         uid = self._bodies[name]

@@ -19,6 +19,15 @@ case "$job" in
   demo)
     exec "$VENV/bin/cspace-gym" demo "$@" ;;
   test)
+    # the browser tests (tests/test_viewer_browser.py) need Debian's chromium: install it when missing
+    if ! command -v chromium >/dev/null 2>&1; then
+      if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null 2>&1; then
+        echo "quickstart: installing Debian's chromium for the browser tests (about a minute)" >&2
+        apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+      else
+        echo "quickstart: no chromium and not root: the browser tests will be skipped (CI=true fails them)" >&2
+      fi
+    fi
     set +e
     "$VENV/bin/python" -m pytest "$@"
     rc=$?

@@ -60,7 +60,7 @@ def test_demo_writes_every_output(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["demo", "--scene", "comet", "--out", str(out), "--n", "200"]) == 0
     s = json.loads((out / "summary.json").read_text())
-    for f in ("scene.glb", "scene.png", "C3.stl", "C6.stl"):
+    for f in ("scene.html", "scene.glb", "scene.png", "C3.stl", "C6.stl"):
         assert (out / f).exists(), f
     assert s["extreme_viewpoints"]["passed"] == s["extreme_viewpoints"]["n"] == 8
     assert s["sampled_viewpoints"]["pass_rate"] == 1.0

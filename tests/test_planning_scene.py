@@ -113,7 +113,7 @@ def test_plan_command_json_and_outputs(tmp_path, capsys):
     for vp in d["viewpoints"]:
         assert len(vp["pose"]) == 16 and len(vp["joints_deg"]) == 6 and vp["margin_mm"] > 0
     assert set(d["tour"]) >= {"order", "joint_travel_deg", "method"}
-    for name in ("plan.glb", "plan.png", "plan.txt"):
+    for name in ("plan.html", "plan.glb", "plan.png", "plan.txt"):
         assert (tmp_path / "o" / name).stat().st_size > 0
     assert "exact for the orientation set O" in capsys.readouterr().out
     assert main(["plan", "--scene", "inspection", "--features", "nope", "--json", str(out)]) == 2

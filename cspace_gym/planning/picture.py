@@ -1,51 +1,37 @@
-"""Output files of a plan: ``plan.glb`` (the part, the occluders, the features and, per
-viewpoint, the frustum of every device in the viewpoint's own colour), ``plan.png`` (a
-matplotlib picture of the same: per viewpoint the reference device's pyramid up to its middle
-viewing plane) and ``plan.txt`` (the table)."""
+"""Output files of a plan: ``plan.html`` and ``plan.glb`` (:func:`cspace_gym.viewer.plan_view`: the
+part, the occluders and, per viewpoint in its own colour, a camera glyph, the frustum edges of
+every device and the features it acquires; the tour as a polyline from home), ``plan.png`` (a
+headless-Chromium still of ``plan.html``; without Chromium a matplotlib picture: per viewpoint the
+reference device's pyramid up to its middle viewing plane) and ``plan.txt`` (the table)."""
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
 
-from ..check import device_poses
-from ..demo import frustum_mesh
+from ..viewer import PALETTE, plan_view
 
-#: One colour per viewpoint (RGB 0-255), cycled (matplotlib's tab10).
-COLOURS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
-           (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
+#: One colour per viewpoint (RGB 0-255), cycled: the viewer's palette, so the still and the HTML agree.
+COLOURS = [c[:3] for c in PALETTE]
 
 
-def write_plan_outputs(out: Path, scene, plan, table: str) -> list[str]:
-    """Write plan.glb, plan.png and plan.txt to ``out``; returns the file names."""
-    import trimesh
+def write_plan_outputs(out: Path, scene, plan, table: str, home_position=None, robot=None) -> list[str]:
+    """Write plan.html, plan.glb, plan.png and plan.txt to ``out``; returns the file names.
+    ``home_position``: the lens position (mm) at the robot's home joints, where the tour starts;
+    ``robot``: ``[(name, mesh), ...]`` drawn as is (world frame)."""
+    from ..demo import still
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    sc = trimesh.Scene()
-    part = scene.object_body.mesh.copy()
-    part.visual.face_colors = [170, 170, 175, 255]
-    sc.add_geometry(part, geom_name=scene.object_body.name)
-    for b in scene.occluders:
-        m = b.mesh.copy()
-        m.visual.face_colors = [230, 140, 40, 255]
-        sc.add_geometry(m, geom_name=b.name)
-    owner = {n: k for k, vp in enumerate(plan.viewpoints) for n in vp.features}
-    for f in scene.features:
-        c = COLOURS[owner[f.name] % len(COLOURS)] if f.name in owner else (0, 0, 0)
-        pts = f.surface_points
-        sc.add_geometry(trimesh.points.PointCloud(pts, colors=[[*c, 255]] * len(pts)), geom_name=f"feature_{f.name}")
-    for k, vp in enumerate(plan.viewpoints):
-        c = COLOURS[k % len(COLOURS)]
-        for name in scene.sensor.device_names:
-            T = device_poses(scene.sensor, vp.pose, None, name)[0]
-            fm = frustum_mesh(scene.sensor.device(name).frustum, T)
-            fm.visual.face_colors = [*c, 70]
-            sc.add_geometry(fm, geom_name=f"viewpoint{k + 1}_{name}")
-    sc.export(str(out / "plan.glb"))
-    _picture(out / "plan.png", scene, plan)
+    order = list(range(len(plan.viewpoints))) if plan.tour is None else list(plan.tour.order)
+    vps = [plan.viewpoints[i] for i in order]          # numbered in tour order, as the table's rows
+    view = plan_view(scene, [(vp.pose, vp.features) for vp in vps], tour=None if plan.tour is None else range(len(vps)),
+                     home=home_position,
+                     robot=robot, title=f"{scene.name}: {plan.count} viewpoints ({plan.status}, exact for O)")
+    names = view.write(out, "plan")
+    names.append(still(out / "plan.html", out / "plan.png", lambda: _picture(out / "plan.png", scene, plan)))
     (out / "plan.txt").write_text(table + "\n")
-    return ["plan.glb", "plan.png", "plan.txt"]
+    return names + ["plan.txt"]
 
 
 def _picture(path: Path, scene, plan) -> None:
