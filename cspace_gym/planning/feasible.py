@@ -244,20 +244,7 @@ class FeasibilityOracle:
         return w
 
     def _pick_any(self, space: CSpace, r: int, cand: FloatArray) -> Witness | None:
-        margins = np.where(space.contains(cand), space.margin(cand), -1.0)
-        idx = np.flatnonzero(margins >= 0)
-        if len(idx) == 0:
-            return None
-        pts, margins = cand[idx], margins[idx]
-        joints = None
-        if self.ik is not None:
-            q = np.asarray(self.ik(space.poses(pts)), float).reshape(len(pts), 6)
-            ok = np.all(np.isfinite(q), axis=1)
-            pts, margins, joints = pts[ok], margins[ok], q[ok]
-        if len(pts) == 0:
-            return None
-        k = int(np.argmax(margins))
-        return Witness(r, pts[k], float(margins[k]), None if joints is None else joints[k])
+        return self._best(space, r, cand, np.where(space.contains(cand), space.margin(cand), -1.0))
 
     def test(self, r: int, subset: Sequence[int], hints: Sequence[FloatArray] = ()) -> Witness | None:
         """Whether one viewpoint at rotation ``r`` acquires every feature of ``subset``.
@@ -285,7 +272,10 @@ class FeasibilityOracle:
 
     def _pick(self, space: CSpace, r: int, subset, cand: FloatArray) -> Witness | None:
         """The candidate of largest margin that lies in the joint space and is reachable."""
-        margins = self.free_margin(r, subset, space, cand)
+        return self._best(space, r, cand, self.free_margin(r, subset, space, cand))
+
+    def _best(self, space: CSpace, r: int, cand: FloatArray, margins: FloatArray) -> Witness | None:
+        """Of the candidates with ``margins >= 0``, the reachable one of largest margin."""
         idx = np.flatnonzero(margins >= 0)
         if len(idx) == 0:
             return None
