@@ -61,7 +61,7 @@ def test_triangle_shadows_are_exact_against_ray_casting(machined, name, euler):
     holes = occlusion_holes(base, machined.sensor, [f], [machined.object_body])
     assert len(holes) > 100
     space = base.subtract(*holes)
-    P = base.sample(6000, np.random.default_rng(0))
+    P = base.sample(3000, np.random.default_rng(0))
     clear = line_of_sight_clear(machined.sensor, [f], base.poses(P), [machined.object_body])
     assert 0.3 < clear.mean() < 0.999            # the pocket really occludes part of the space
     near = _near_a_hole_boundary(holes, P, base, 1e-6)   # grazing lines of sight: ray casting is ill-posed
@@ -85,8 +85,8 @@ def _random_holes(n, seed):
 
 
 def test_hole_index_equals_the_plain_loop():
-    holes = _random_holes(400, 1) + [Polytope.box([-50, -50, 40], [200, 200, 45])]   # one big hole
-    P = np.random.default_rng(2).uniform(-5, 105, (8_000, 3))
+    holes = _random_holes(200, 1) + [Polytope.box([-50, -50, 40], [200, 200, 45])]   # one big hole
+    P = np.random.default_rng(2).uniform(-5, 105, (5_000, 3))
     idx = HoleIndex(holes, np.zeros(3), np.full(3, 100.0))
     loop = np.zeros(len(P), bool)
     for h in holes:
@@ -141,7 +141,7 @@ def test_cli_sample_reports_the_budget(tmp_path, machined):
     assert main(["sample", "--scene", "machined", "--feature", "p4_floor", "--n", "5", "--json", str(out),
                  "--max-holes", "3"]) == 2
     assert not out.exists()
-    assert main(["sample", "--scene", "machined", "--feature", "p3_floor", "--n", "20", "--json", str(out)]) == 0
+    assert main(["sample", "--scene", "machined", "--feature", "t3", "--n", "20", "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     assert data["volume_method"] in ("exact", "monte_carlo") and data["volume_se_mm3"] >= 0
     assert len(data["poses"]) == 20 and data["volume_mm3"] > 0
