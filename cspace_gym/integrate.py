@@ -204,7 +204,7 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
             def occlude(cur: CSpace) -> CSpace:
                 if occlusion == "exact":
                     est = [estimate_holes(cur, sensor, [f], per_feature[f.name], devices=devs,
-                                          surface_tolerance=surface_tolerance) for f in feats]
+                                          surface_tolerance=surface_tolerance, orientations=grid) for f in feats]
                     count = sum(e.count for e in est)
                     if count > budget.max_holes:
                         raise BudgetExceeded("C6 occlusion", "convex holes", count, budget.max_holes,

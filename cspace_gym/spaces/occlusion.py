@@ -47,16 +47,18 @@ from dataclasses import replace
 from typing import NamedTuple, Sequence
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from ..bodies import Body, ray_backend
 from ..check import device_poses
 from ..cspace import CSpace
 from ..feature import Feature
+from ..hole_index import SpannedPolytope
 from ..orientation import RangeGrid
 from ..polytope import Polytope
 from ..sensor import Sensor
 from ..types import ArrayLike, BoolArray, FloatArray
-from .triangle_shadows import triangle_holes
+from .triangle_shadows import TriangleSet, culled_triangles, facing, triangle_holes
 from .viewing import frame_geometry
 
 #: Thickness (mm) given to flat point sets before their hull is built.
@@ -115,7 +117,8 @@ def _can_meet(g, Q, c, r) -> bool:
     return np.arccos(np.clip(cosang, -1, 1)) <= np.arcsin(min(1.0, r / D)) + np.arcsin(min(1.0, rho / E)) + 1e-9
 
 
-def _offset_sets(space: CSpace, sensor: Sensor, devices, grid: RangeGrid | None, tolerance: float):
+def device_offset_sets(space: CSpace, sensor: Sensor, devices: Sequence[str] | None, grid: RangeGrid | None,
+                       tolerance: float = 1.0) -> list[tuple[str, FloatArray, float]]:
     """Where the device origins are relative to the position, as ``(device, offsets (k, 3),
     eps)`` entries. A finite orientation set gives one entry per distinct offset R_P t_P_d
     (k = 1; one entry for a device at the positioning frame's origin, whatever the number of
@@ -199,7 +202,7 @@ def sight_points(features: Feature | Sequence[Feature], bodies: Sequence[Body],
 # ---------------------------------------------------------------------------- methods
 def _exact_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, info, grid, sweep_tol):
     c0, r = _ball(space.convex)
-    offsets = _offset_sets(space, sensor, devices, grid, sweep_tol)
+    offsets = device_offset_sets(space, sensor, devices, grid, sweep_tol)
     holes, skipped, clipped, swept = [], 0, 0, 0
     surf = sight_points(features, bodies, tol)
     for body in bodies:
@@ -209,8 +212,14 @@ def _exact_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, in
                 holes.append(space.convex)
                 continue
             if by_triangles:                        # exact, view-cone culled (triangle_shadows)
-                holes += triangle_holes(g_eff, body.triangle_set, [off for *_, off in settings], c0, r,
-                                        space.convex.vertices)
+                fixed = [off[0] for _, off, eps in offsets if len(off) == 1 and eps == 0.0]
+                if fixed:
+                    holes += triangle_holes(g_eff, body.triangle_set, fixed, c0, r, space.convex.vertices)
+                for _, off, eps in offsets:
+                    if len(off) > 1 or eps > 0.0:
+                        more = _swept_triangle_holes(g_eff, body.triangle_set, off, eps, c0, r)
+                        holes += more
+                        swept += len(more)
                 continue
             for P, Q in zip(body.piece_polytopes, body.pieces):
                 v = -float(P.slack(g_eff)[0])
@@ -243,6 +252,44 @@ def _exact_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, in
                         holes.append(Polytope(H.A, H.b + eps * np.linalg.norm(H.A, axis=1), normalize=False))
                         swept += 1
     info.update(shadows=len(holes), skipped=skipped, clipped=clipped, swept=swept)
+    return holes
+
+
+def _cover_points(off: FloatArray, eps: float) -> FloatArray:
+    """Extreme points of ``off`` (k, 3) grown by the cube of half-width ``eps`` (a superset of
+    the ball): the hull vertices, or every point when they are coplanar (a one-axis range)."""
+    cube = float(eps) * np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1], indexing="ij")).reshape(3, -1).T
+    pts = (off[:, None, :] + cube[None]).reshape(-1, 3) if eps > 0 else off
+    try:
+        return pts[ConvexHull(pts).vertices]
+    except QhullError:
+        return pts
+
+
+def _swept_triangle_holes(g: FloatArray, triangles: TriangleSet, offsets: FloatArray, eps: float,
+                         centre: FloatArray, radius: float) -> list[SpannedPolytope]:
+    """Shadow holes of one surface point ``g`` and one body's triangles for a device origin
+    whose offset moves with the orientation over a certified range: the offset lies in
+    ``hull(offsets)`` grown by ``eps`` (:meth:`cspace_gym.orientation.RangeGrid.swept`). Each
+    kept triangle's truncated shadow S becomes ``hull(S - offsets - cube(eps))``, a superset of
+    every ``S - offset(e)`` (the cube of half-width eps contains the ball). ``centre``,
+    ``radius``: bounding ball of the positioning-frame region (the C-space before C6)."""
+    off = np.asarray(offsets, float).reshape(-1, 3)
+    mid = (off.min(axis=0) + off.max(axis=0)) / 2
+    spread = float(np.max(np.linalg.norm(off - mid, axis=1))) + float(eps)
+    front, dist = facing(g, triangles)
+    ts = triangles.subset(front)
+    idx, _, _, reach = culled_triangles(g, ts, dist, centre + mid, radius + spread, np.zeros((0, 3)))
+    if len(idx) == 0:
+        return []
+    move = _cover_points(off, eps)
+    T3 = ts.tri[idx]
+    corners = np.concatenate([T3, g + reach[:, None, None] * (T3 - g)], axis=1)        # (t, 6, 3)
+    holes = []
+    for k in range(len(idx)):
+        pts = (corners[k][:, None, :] - move[None]).reshape(-1, 3)
+        hull = ConvexHull(pts)
+        holes.append(SpannedPolytope(hull.equations[:, :3], -hull.equations[:, 3], pts[hull.vertices]))
     return holes
 
 

@@ -20,6 +20,7 @@ import numpy as np
 from ..bodies import Body
 from ..cspace import CSpace
 from ..feature import Feature
+from ..orientation import RangeGrid
 from ..sensor import Sensor
 from .triangle_shadows import facing, meets_ball, unique_offsets
 from .viewing import frame_geometry
@@ -37,7 +38,8 @@ class HoleEstimate:
     @property
     def how(self) -> str:
         parts = ", ".join(f"{k}: {v}" for k, v in self.per_body.items())
-        return (f"upper bound over {self.points} surface points x {self.offsets} distinct device offsets, "
+        return (f"upper bound over {self.points} surface points x {self.offsets} distinct device offsets "
+                f"(or swept offset sets), "
                 f"per body {parts}")
 
 
@@ -50,15 +52,26 @@ def device_offsets(space: CSpace, sensor: Sensor, devices: Sequence[str] | None)
 
 
 def estimate_holes(space: CSpace, sensor: Sensor, features: Sequence[Feature], bodies: Sequence[Body], *,
-                   devices: Sequence[str] | None = None, surface_tolerance: float = 0.5) -> HoleEstimate:
-    """Upper bound of ``len(occlusion_holes(space, sensor, features, bodies, devices=devices))``
-    for the exact method (see the module doc)."""
-    offs = device_offsets(space, sensor, devices)
+                   devices: Sequence[str] | None = None, surface_tolerance: float = 0.5,
+                   orientations: RangeGrid | None = None) -> HoleEstimate:
+    """Upper bound of ``len(occlusion_holes(space, sensor, features, bodies, devices=devices,
+    orientations=orientations))`` for the exact method (see the module doc). With a certified
+    range a device whose origin moves with the orientation counts one swept hole per shadow
+    (:func:`cspace_gym.spaces.occlusion.device_offset_sets`), not one per grid node."""
+    if orientations is None:
+        offs = device_offsets(space, sensor, devices)
+        n_offs, eps = len(offs), 0.0
+    else:
+        from .occlusion import device_offset_sets
+
+        sets = device_offset_sets(space, sensor, devices, orientations)
+        offs = np.vstack([off for _, off, _ in sets])
+        n_offs, eps = len(sets), max(e for *_, e in sets)
     V = space.convex.vertices
     lo, hi = V.min(axis=0), V.max(axis=0)
     c0, r = (lo + hi) / 2, float(np.linalg.norm(hi - lo) / 2)
     mid = (offs.min(axis=0) + offs.max(axis=0)) / 2
-    spread = float(np.max(np.linalg.norm(offs - mid, axis=1)))
+    spread = float(np.max(np.linalg.norm(offs - mid, axis=1))) + eps
     pts = [(g + surface_tolerance * f.normal) for f in features for g in f.surface_points]
     per_body = {}
     for body in bodies:
@@ -68,7 +81,7 @@ def estimate_holes(space: CSpace, sensor: Sensor, features: Sequence[Feature], b
             for g in pts:
                 idx, _ = facing(g, ts)
                 n += int(meets_ball(g, ts.subset(idx), c0 + mid, r + spread).sum())
-            per_body[body.name] = n * len(offs)
+            per_body[body.name] = n * n_offs
         else:
-            per_body[body.name] = len(pts) * len(body.pieces) * len(offs)
-    return HoleEstimate(int(sum(per_body.values())), len(pts), len(offs), per_body)
+            per_body[body.name] = len(pts) * len(body.pieces) * n_offs
+    return HoleEstimate(int(sum(per_body.values())), len(pts), n_offs, per_body)
