@@ -63,7 +63,7 @@ RECALL_FLOOR = {
     "CSpaceGym/ViewpointSearchEasy-v0": 0.99,   # 0.9969 (323)
     "CSpaceGym/ViewpointSearchEasyDense-v0": 0.99,   # 0.9907 (323)
     "CSpaceGym/ViewpointSearchMedium-v0": 0.99,   # 0.9964 (279)
-    "CSpaceGym/ViewpointSearchMediumDense-v0": 0.0,   # NOT MEASURED by the deadline: implication only
+    "CSpaceGym/ViewpointSearchMediumDense-v0": 0.98,  # 0.9887 (266)
     "CSpaceGym/ViewpointSearchHard-v0": 0.87,   # 0.8721 (258): conservative occlusion
     "CSpaceGym/ViewpointSearchHardDense-v0": 0.98,   # 0.9808 (260)
 }
