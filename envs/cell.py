@@ -58,6 +58,9 @@ ROBOT = "robot"
 FLOOR = "floor"
 #: How far (mm) below the world origin unused task boxes are parked (:meth:`Cell.set_task_boxes`).
 PARK_MM = 1.0e6
+#: Most parked task boxes kept for reuse; beyond it the longest-parked are removed, so a stream
+#: of tasks with ever new box sizes (randomised tasks) cannot grow the world without bound.
+PARK_MAX = 32
 _PARK = np.eye(4)
 _PARK[2, 3] = -PARK_MM
 
@@ -98,6 +101,7 @@ class Cell:
         self.feature_bodies: dict[str, str] = {}
         self._task_boxes: list = []         # (body name, size key) of set_task_boxes
         self._box_pool: dict = {}           # size key -> parked body names
+        self._parked: list = []             # (name, key) in parking order, oldest first
         self._box_count = 0
         for f in scene.features:   # before the object: TinyRenderer draws in creation order
             self._add_feature(f)     # and the surface behind then fails the depth test early
@@ -169,7 +173,8 @@ class Cell:
         A pybullet body is created once per box size and then moved, never removed (creating a
         body costs milliseconds, moving one microseconds); boxes of the previous call that
         this one does not need are parked :data:`PARK_MM` below the world origin, outside
-        every frustum, and dropped from the collision check."""
+        every frustum, and dropped from the collision check; at most :data:`PARK_MAX` stay
+        parked (the longest-parked beyond that are removed)."""
         active: dict = {}
         for name, key in self._task_boxes:
             active.setdefault(key, []).append(name)
@@ -184,6 +189,7 @@ class Cell:
                 self.sim.set_body_pose(name, pose)
             elif self._box_pool.get(key):            # parked: move it back in
                 name = self._box_pool[key].pop()
+                self._parked.remove((name, key))
                 self._cell_bodies.append(name)
                 self.sim.set_body_pose(name, pose)
             else:
@@ -196,7 +202,12 @@ class Cell:
             for name in names:
                 self._cell_bodies.remove(name)
                 self._box_pool.setdefault(key, []).append(name)
+                self._parked.append((name, key))
                 self.sim.set_body_pose(name, _PARK)
+        while len(self._parked) > PARK_MAX:           # bounded: drop the longest-parked
+            name, key = self._parked.pop(0)
+            self._box_pool[key].remove(name)
+            self.sim.remove_body(name)
 
     def remove(self, name: str) -> None:
         """Remove an extra body added by :meth:`add_box` / :meth:`add_body` (and its feature

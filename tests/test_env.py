@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from envs import ENV_IDS
+from envs.cell import PARK_MAX
 from envs.viewpoint_env import SHAPING, STEP_COST, ViewpointSearchEnv
 
 SPARSE = [i for i in ENV_IDS if "Dense" not in i]
@@ -332,7 +333,9 @@ def test_no_growth(env_id):
         _, _, te, tr, _ = e.step(e.action_space.sample())
         if te or tr:
             e.reset()
-            assert u.cell.body_count() - len(u.task.boxes) == base
+            # beyond the scene's and the task's bodies only the parked boxes kept for reuse
+            # (envs.cell.PARK_MAX): bounded, whatever the stream of box sizes
+            assert base <= u.cell.body_count() - len(u.task.boxes) <= base + PARK_MAX
         if i == 1000:
             rss0 = _rss()
     growth = (_rss() - rss0) / 2 ** 20

@@ -1,8 +1,11 @@
 """C7: any number of devices, joint spaces per positioning frame, choice of reference device."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from cspace_gym import Feature, check_viewpoint, comet_pro_ae, world_rotations
+from cspace_gym.budget import DEFAULT_BUDGET
 from cspace_gym.integrate import integrate
 from cspace_gym.scene import load_scene
 from cspace_gym.spaces import c7_space
@@ -11,12 +14,16 @@ from cspace_gym.transforms import make_transform
 
 def test_joint_spaces_of_all_devices_are_rigid_translations():
     sc = load_scene("academic")
+    # exact volumes (a manifold Boolean of its ~70 holes) rather than the Monte Carlo estimate
+    # the default budget uses above 64 holes: translated spaces must have the same volume
+    exact = replace(DEFAULT_BUDGET, exact_volume_max_holes=DEFAULT_BUDGET.mesh_max_holes)
     res = integrate(sc.sensor, list(sc.features), sc.rotations(), bodies=[sc.object_body, *sc.occluders],
-                    robot=sc.robot, volumes=False)
+                    robot=sc.robot, volumes=False, budget=exact)
     s1 = res.space("s1")
     P = s1.sample(500, np.random.default_rng(0))
     for d in ("s2", "s3", "s4"):
         other = res.space(d)
+        assert other.volume_estimate().method == "exact"
         assert other.volume == pytest.approx(s1.volume, rel=1e-6)
         t = s1.rotations[0] @ sc.sensor.device_in_reference(d)[:3, 3]
         assert other.contains(P + t).all()
