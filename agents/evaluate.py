@@ -306,7 +306,7 @@ def add_evaluate(subparsers) -> argparse.ArgumentParser:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--agents", required=True,
                    help="comma-separated: random, normal-offset, random-search, cem, oracle, oracle-center, "
-                        "ppo:PATH, sac:PATH")
+                        "ppo:PATH, sac:PATH, rllib:PATH")
     p.add_argument("--env", required=True, help="env id, e.g. CSpaceGym/ViewpointSearch-v0")
     p.add_argument("--episodes", type=_positive, required=True)
     p.add_argument("--seed", type=int, default=0, help=f"episode k uses reset seed {TEST_SEED_BASE} + SEED + k")

@@ -104,6 +104,11 @@ class TrainConfig:
     confirm: str = _setting("render", "success confirmation of the training envs (analytic: no rendering, "
                             "the fast mode); the periodic evaluation always renders",
                             choices=("render", "analytic"), fixed=True)
+    backend: str = _setting("sb3", "training library (rllib: Ray RLlib, see agents.rllib_backend)",
+                            choices=("sb3", "rllib"), fixed=True)
+    address: str = _setting("", "rllib: Ray cluster address HOST:PORT (default: a local Ray on this machine's cores)")
+    env_runners: int = _setting(1, "rllib: remote env runners (Ray actors; 0: sample in the driver)")
+    envs_per_runner: int = _setting(1, "rllib: envs per env runner (> 1: the id's native vector env)")
 
     def validate(self) -> None:
         for f in fields(self):
@@ -125,7 +130,14 @@ class TrainConfig:
         lo = 2 if self.algo == "ppo" else 1
         if self.batch_size < lo:
             raise ValueError(f"--batch-size must be >= {lo} for {self.algo}, got {self.batch_size}")
-        if self.algo == "ppo" and self.batch_size > self.n_steps * self.n_envs:
+        if self.env_runners < 0 or self.envs_per_runner < 1:
+            raise ValueError("--env-runners >= 0 and --envs-per-runner >= 1 required")
+        if self.backend == "rllib":
+            rollout = self.n_steps * max(self.env_runners, 1) * self.envs_per_runner
+            if self.algo == "ppo" and self.batch_size > rollout:
+                raise ValueError(f"--batch-size {self.batch_size} is larger than an RLlib PPO iteration (--n-steps "
+                                 f"{self.n_steps} x max(--env-runners, 1) x --envs-per-runner = {rollout})")
+        elif self.algo == "ppo" and self.batch_size > self.n_steps * self.n_envs:
             raise ValueError(f"--batch-size {self.batch_size} is larger than a PPO rollout "
                              f"(--n-steps {self.n_steps} x --n-envs {self.n_envs} = {self.n_steps * self.n_envs})")
 
@@ -367,7 +379,12 @@ def make_logger(out: str, tensorboard: bool | None = None):
 
 
 def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
-    """Train, evaluate periodically, checkpoint; returns the saved config dict."""
+    """Train, evaluate periodically, checkpoint; returns the saved config dict. ``--backend rllib``:
+    :func:`agents.rllib_backend.train_rllib` (Ray RLlib, same output layout)."""
+    if cfg.backend == "rllib":
+        from .rllib_backend import train_rllib
+
+        return train_rllib(cfg, resume=resume, progress=progress)
     import gymnasium as gym
     import stable_baselines3 as sb3
     import torch
@@ -459,7 +476,7 @@ def add_train(subparsers) -> argparse.ArgumentParser:
             kw["default"] = _default(f)
             kw["help"] = f"{kw['help']} (default: %(default)s)"
         p.add_argument(_option(f), **kw)
-    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoints/last.zip")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoints (last.zip; rllib: the checkpoint state.json names)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_run)
     return p
