@@ -172,61 +172,94 @@ def summarise(records: list[dict], budget: int, reference: list[float | None] | 
     return out
 
 
+def setup(env_id: str, agent_names: list[str], budget: int, margins: bool = True, reference: bool = True,
+          agent_kwargs: dict[str, dict] | None = None, split: str = "test", tasks: str | None = None):
+    """The evaluation env, the agents by name and the reference agent (oracle-center, or None)."""
+    from .base import limit_blas_threads, make_agent
+    from .simple import OracleCenterAgent
+
+    limit_blas_threads(1)
+    if budget < 1:
+        raise ValueError("episodes and budget must be >= 1")
+    env = make_eval_env(env_id, budget, split=split, **({"tasks": tasks} if tasks is not None else {}))
+    try:
+        agents = {name: make_agent(name, env, **(agent_kwargs or {}).get(name, {})) for name in agent_names}
+    except BaseException:
+        env.close()
+        raise
+    for a in agents.values():
+        if a.one_shot and getattr(env.unwrapped, "action_mode", "absolute") != "absolute":
+            a.one_shot = False
+    ref_agent = agents.get("oracle-center") or (OracleCenterAgent(env) if reference and margins else None)
+    return env, agents, ref_agent
+
+
+def play(env, agents: dict, ref_agent, seeds: list[int], budget: int, margins: bool = True, bar=None):
+    """Every agent on every seed, in order: per-agent episode records, the reference margins
+    (None without a reference agent) and the per-agent wall time."""
+    recs: dict[str, list[dict]] = {name: [] for name in agents}
+    ref: list[float | None] = []
+    t_agent = {name: 0.0 for name in agents}
+    for s in seeds:
+        ref_t = 0.0
+        if ref_agent is not None:
+            env.reset(seed=s)
+            t = time.perf_counter()
+            ref.append(ref_agent.solve()["margin_mm"])
+            ref_t = time.perf_counter() - t
+        for name, agent in agents.items():
+            t = time.perf_counter()
+            rec = run_episode(env, agent, s, budget, margins)
+            if agent is ref_agent:         # its solve ran for the reference: count it as its decision
+                rec["decision_s"] += ref_t
+            recs[name].append(rec)
+            t_agent[name] += time.perf_counter() - t + (ref_t if agent is ref_agent else 0.0)
+            if bar is not None:
+                bar.update(1)
+        if bar is not None:
+            bar.set_postfix({n: f"{sum(r['success'] for r in v) / len(v):.2f}" for n, v in recs.items()})
+    return recs, (ref if ref_agent is not None else None), t_agent
+
+
+def header(env, env_id: str, agents: dict, split: str) -> dict:
+    """What the result records about the env and the agents (independent of the episodes)."""
+    bank = getattr(env.unwrapped, "bank", None)
+    return {"env": env_id, "split": split if bank is not None else None,
+            "tasks": None if bank is None else {"source": bank.source, "digest": bank.digest,
+                                                "pool": int(len(env.unwrapped.task_pool))},
+            "configs": {name: a.describe() for name, a in agents.items()}}
+
+
+def assemble(head: dict, seeds: list[int], budget: int, recs: dict, ref, t_agent: dict) -> dict:
+    """The result dict (module doc) of the records of ``play`` (or of its shards, concatenated)."""
+    result = {"env": head["env"], "episodes": len(seeds), "seeds": [seeds[0], seeds[-1]], "budget": budget,
+              "split": head["split"], "tasks": head["tasks"], "agents": {}}
+    for name, rs in recs.items():
+        s = summarise(rs, budget, ref)
+        s["config"] = head["configs"][name]
+        s["wall_s"] = t_agent[name]
+        result["agents"][name] = s
+    return _clean(result)
+
+
 def evaluate(env_id: str, agent_names: list[str], episodes: int, seed: int = 0, budget: int = 100,
              margins: bool = True, reference: bool = True, progress: bool = True,
              agent_kwargs: dict[str, dict] | None = None, split: str = "test", tasks: str | None = None) -> dict:
     """Run every agent on the same ``episodes`` held-out tasks; the result dict (module doc).
     ``split`` / ``tasks``: the task-bank split and bank file of ids that draw from a bank
-    (:mod:`envs.task_bank`; default the test split of the env's bank)."""
+    (:mod:`envs.task_bank`; default the test split of the env's bank). :func:`agents.ray_eval.evaluate_ray`
+    runs the same episodes sharded over Ray tasks."""
     from tqdm.auto import tqdm
-
-    from .base import limit_blas_threads, make_agent
-    from .simple import OracleCenterAgent
-
-    limit_blas_threads(1)
 
     if episodes < 1 or budget < 1:
         raise ValueError("episodes and budget must be >= 1")
-    env = make_eval_env(env_id, budget, split=split, **({"tasks": tasks} if tasks is not None else {}))
+    env, agents, ref_agent = setup(env_id, agent_names, budget, margins, reference, agent_kwargs, split, tasks)
     try:
-        agents = {name: make_agent(name, env, **(agent_kwargs or {}).get(name, {})) for name in agent_names}
-        for a in agents.values():
-            if a.one_shot and getattr(env.unwrapped, "action_mode", "absolute") != "absolute":
-                a.one_shot = False
-        ref_agent = agents.get("oracle-center") or (OracleCenterAgent(env) if reference and margins else None)
         seeds = [TEST_SEED_BASE + seed + k for k in range(episodes)]
-        recs: dict[str, list[dict]] = {name: [] for name in agents}
-        ref: list[float | None] = []
-        t_agent = {name: 0.0 for name in agents}
         bar = tqdm(total=episodes * len(agents), desc=f"evaluate {env_id}", disable=not progress, unit="ep")
-        for s in seeds:
-            ref_t = 0.0
-            if ref_agent is not None:
-                env.reset(seed=s)
-                t = time.perf_counter()
-                ref.append(ref_agent.solve()["margin_mm"])
-                ref_t = time.perf_counter() - t
-            for name, agent in agents.items():
-                t = time.perf_counter()
-                rec = run_episode(env, agent, s, budget, margins)
-                if agent is ref_agent:         # its solve ran for the reference: count it as its decision
-                    rec["decision_s"] += ref_t
-                recs[name].append(rec)
-                t_agent[name] += time.perf_counter() - t + (ref_t if agent is ref_agent else 0.0)
-                bar.update(1)
-            bar.set_postfix({n: f"{sum(r['success'] for r in v) / len(v):.2f}" for n, v in recs.items()})
+        recs, ref, t_agent = play(env, agents, ref_agent, seeds, budget, margins, bar)
         bar.close()
-        bank = getattr(env.unwrapped, "bank", None)
-        result = {"env": env_id, "episodes": episodes, "seeds": [seeds[0], seeds[-1]], "budget": budget,
-                  "split": split if bank is not None else None,
-                  "tasks": None if bank is None else {"source": bank.source, "digest": bank.digest,
-                                                      "pool": int(len(env.unwrapped.task_pool))},
-                  "agents": {}}
-        for name, agent in agents.items():
-            s = summarise(recs[name], budget, ref if ref_agent is not None else None, agent)
-            s["wall_s"] = t_agent[name]
-            result["agents"][name] = s
-        return _clean(result)
+        return assemble(header(env, env_id, agents, split), seeds, budget, recs, ref, t_agent)
     finally:
         env.close()
 
@@ -317,6 +350,10 @@ def add_evaluate(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--split", choices=("train", "validation", "test", "all"), default="test",
                    help="task-bank split for ids that draw from a bank (default: test)")
     p.add_argument("--tasks", default=None, metavar="FILE", help="task bank file (default: the env's bank)")
+    p.add_argument("--ray", action="store_true",
+                   help="shard the episodes over Ray tasks (agents.ray_eval; same results as the local run)")
+    p.add_argument("--address", default=None, metavar="ADDR",
+                   help="with --ray: an existing Ray cluster HOST:PORT (default: a local Ray)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_run)
     return p
@@ -332,8 +369,16 @@ def _run(args) -> int:
         raise ValueError("--agents: no agent given")
     if args.env not in gym.registry:
         raise ValueError(f"unknown env id {args.env!r}")
-    result = evaluate(args.env, names, args.episodes, args.seed, args.budget, margins=not args.no_margins,
-                      progress=not args.no_progress, split=args.split, tasks=args.tasks)
+    if args.address and not args.ray:
+        raise ValueError("--address needs --ray (it names the Ray cluster the episodes run on)")
+    if args.ray:
+        from .ray_eval import evaluate_ray
+
+        result = evaluate_ray(args.env, names, args.episodes, args.seed, args.budget, margins=not args.no_margins,
+                              split=args.split, tasks=args.tasks, address=args.address)
+    else:
+        result = evaluate(args.env, names, args.episodes, args.seed, args.budget, margins=not args.no_margins,
+                          progress=not args.no_progress, split=args.split, tasks=args.tasks)
     print(table(result))
     write_json(result, args.json)
     print(f"wrote {args.json}")

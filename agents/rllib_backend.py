@@ -72,11 +72,11 @@ def connect(address: str | None = None, num_cpus: int | None = None):
     ``num_cpus`` (default: this machine's cores). Reuses a running session."""
     import ray
 
+    if address and address != "auto":
+        _check_address(address)
     if ray.is_initialized():
         return ray
     if address:
-        if address != "auto":
-            _check_address(address)
         try:
             ray.init(address=address, include_dashboard=False, log_to_driver=True)
         except ConnectionError as exc:

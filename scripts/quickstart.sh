@@ -14,7 +14,11 @@ if [ ! -x "$VENV/bin/python" ]; then
   python3 -m venv "$VENV"
 fi
 "$VENV/bin/python" -m pip install -q torch==2.13.0
-"$VENV/bin/python" -m pip install -q -e ".[dev]"
+case "$job" in
+  test) extras="dev,ray" ;;   # the Ray tests (tests/test_ray.py) run in CI
+  *) extras="dev" ;;
+esac
+"$VENV/bin/python" -m pip install -q -e ".[$extras]"
 case "$job" in
   demo)
     exec "$VENV/bin/cspace-gym" demo "$@" ;;
