@@ -1,5 +1,8 @@
 """``cspace-gym train``: PPO or SAC (stable-baselines3, ``MultiInputPolicy``) on a viewpoint env.
 
+``--backend rllib`` trains with Ray RLlib instead (:mod:`agents.rllib_backend`: ``--address``,
+``--env-runners``, ``--envs-per-runner``; same output layout); ``--backend sb3`` is the default.
+
 Vectorised envs
     ``--n-envs K`` sub-envs (default 2: this machine has 2 cores). ``--vec auto`` (default): the
     native vector env (:mod:`envs.vector_env`, all K in one process and one pybullet cell,

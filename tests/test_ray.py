@@ -89,3 +89,28 @@ def test_rllib_ppo_trains_saves_resumes_and_evaluates(ray_session, tmp_path):
     assert a["episodes"] == 2 and a["config"]["path"] == str(out / "final_rllib")
     again = evaluate(ENV, [f"rllib:{out}"], 2, budget=2, progress=False)
     assert again["agents"][f"rllib:{out}"]["success_curve"] == a["success_curve"]    # deterministic policy
+
+
+def test_env_creator_flattens_once_and_uses_the_native_vector_env():
+    import gymnasium as gym
+
+    from agents.rllib_backend import build_config, make_rllib_env
+
+    cfg = TrainConfig(algo="ppo", env=ENV, steps=64, out="-", backend="rllib", envs_per_runner=2, n_steps=32,
+                      batch_size=16)
+    assert build_config(cfg, seed=0).gym_env_vectorize_mode == "vector_entry_point"
+    assert build_config(TrainConfig(**{**cfg.__dict__, "envs_per_runner": 1}), seed=0).gym_env_vectorize_mode == "sync"
+    ctx = {"env": ENV, "horizon": 5, "split": "train", "confirm": "analytic"}
+    venv = make_rllib_env({**ctx, "num_envs": 2})
+    single = make_rllib_env(ctx)
+    try:
+        from envs.vector_env import ViewpointSearchVectorEnv
+
+        assert isinstance(venv.unwrapped, ViewpointSearchVectorEnv)
+        assert isinstance(single.observation_space, gym.spaces.Box)
+        assert venv.single_observation_space == single.observation_space
+        obs, _ = venv.reset(seed=[0, 1])
+        assert obs.shape == (2,) + single.observation_space.shape
+    finally:
+        venv.close()
+        single.close()
