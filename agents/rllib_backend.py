@@ -271,7 +271,10 @@ def train_rllib(cfg: TrainConfig, resume: bool = False, progress: bool = True) -
         state.update(prev)
         state["resume_count"] = int(prev.get("resume_count", 0)) + 1
     state.update(fixed_settings(cfg))
-    connect(cfg.address or None)
+    cpus = int(connect(cfg.address or None).cluster_resources().get("CPU", 0))
+    if cfg.env_runners > cpus:
+        raise ValueError(f"--env-runners {cfg.env_runners}: the Ray cluster has {cpus} CPUs and every env runner "
+                         "takes one (Ray would wait for them forever); use at most that many")
     os.makedirs(out, exist_ok=True)
     seed = train_seed(cfg.seed, state["resume_count"])
     algo = build_config(cfg, seed).build_algo()

@@ -114,3 +114,11 @@ def test_env_creator_flattens_once_and_uses_the_native_vector_env():
     finally:
         venv.close()
         single.close()
+
+
+def test_more_env_runners_than_cluster_cpus_is_one_error_not_a_wait(ray_session, tmp_path):
+    cfg = TrainConfig(algo="ppo", env=ENV, steps=64, out=str(tmp_path / "r"), backend="rllib", env_runners=3,
+                      n_steps=32, batch_size=16)
+    with pytest.raises(ValueError, match="--env-runners 3: the Ray cluster has 2 CPUs"):
+        train(cfg, progress=False)
+    assert not (tmp_path / "r").exists()                  # nothing half-written
