@@ -139,12 +139,13 @@ def build_config(cfg: TrainConfig, seed: int):
     return (conf.environment(ENV_NAME, env_config=env_config)
             .env_runners(num_env_runners=cfg.env_runners, num_envs_per_env_runner=m,
                          gym_env_vectorize_mode="vector_entry_point" if native else "sync",
-                         rollout_fragment_length=cfg.n_steps if cfg.algo == "ppo" else 1,
+                         rollout_fragment_length=cfg.n_steps if cfg.algo == "ppo" else "auto",
                          num_cpus_per_env_runner=1)
             .learners(num_learners=0)
             .rl_module(model_config=model)
             .debugging(seed=seed, log_level="ERROR")
-            .reporting(min_sample_timesteps_per_iteration=0))
+            # PPO: one rollout per iteration; SAC: RLlib's default (at least 100 env steps per iteration)
+            .reporting(min_sample_timesteps_per_iteration=0 if cfg.algo == "ppo" else 100))
 
 
 def rllib_batch(cfg: TrainConfig) -> int:
