@@ -4,7 +4,8 @@ Ray
     Local Ray by default (``ray.init(num_cpus=os.cpu_count())``); ``--address ADDR`` joins an
     existing cluster (``ray start --head`` on the head node, ``ray start --address HEAD:6379`` on
     the others). :func:`connect` checks that something answers at ``ADDR`` first (a TCP connect,
-    3 s timeout) and raises one clear error otherwise, instead of Ray's long reconnect loop.
+    3 s timeout) and raises one clear error otherwise, instead of Ray's long reconnect loop
+    (docs/rllib_notes.md: the RLlib behaviours this module is written around).
     ``--env-runners N`` remote env runners (Ray actors) sample, ``--envs-per-runner M`` envs each;
     ``--env-runners 0`` samples in the driver.
 
