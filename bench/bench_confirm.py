@@ -21,7 +21,7 @@ import gymnasium as gym
 import numpy as np
 
 import envs  # noqa: F401  (registers the ids)
-from envs import ENV_IDS
+from envs import SEARCH_IDS as ENV_IDS
 
 
 def agreement(env_id: str, n: int, seed: int) -> dict:

@@ -90,7 +90,7 @@ def run(steps: int, episodes: int) -> dict:
     for k in ("rejected_steps_per_s", "render_checked_steps_per_s", "mix_steps_per_s"):
         out[k.replace("_per_s", "_ratio_to_reference")] = out[k] / out["reference_per_s"]
     out["ids"] = {}
-    for env_id in [i for i in envs.ENV_IDS if "Dense" not in i] if episodes > 0 else []:
+    for env_id in [i for i in envs.SEARCH_IDS if "Dense" not in i] if episodes > 0 else []:
         e = gym.make(env_id)
         p, reach, textbook, wins, t_reset = [], [], [], 0, 0.0
         for s in range(episodes):
@@ -110,7 +110,7 @@ def run(steps: int, episodes: int) -> dict:
                               "oracle_one_step_success": wins / episodes, "reset_s_mean": t_reset / episodes}
         e.close()
     out["reset_s"] = {}
-    for env_id in [i for i in envs.ENV_IDS if "Dense" not in i]:   # 20 consecutive seeded resets
+    for env_id in [i for i in envs.SEARCH_IDS if "Dense" not in i]:   # 20 consecutive seeded resets
         e = gym.make(env_id)
         e.reset(seed=0)
         t = time.perf_counter()
@@ -229,7 +229,7 @@ def main() -> int:
     out["panda_reach"] = panda_reach()
     rng = np.random.default_rng(1)
     out["vector"] = {}
-    for env_id in [i for i in envs.ENV_IDS if "Dense" not in i]:
+    for env_id in [i for i in envs.SEARCH_IDS if "Dense" not in i]:
         v = vector_rates(env_id, args.vector_n, args.vector_steps, rng)
         v["rejected_ratio_to_single_env"] = v["rejected_steps_per_s"] / out["rejected_steps_per_s"]
         v["render_checked_ratio_to_single_env"] = v["render_checked_steps_per_s"] / out["render_checked_steps_per_s"]

@@ -10,6 +10,8 @@ Ids (:data:`ENV_IDS`): ``ViewpointSearch-v0`` (academic scene, one feature per e
 all features at once), ``ViewpointSearch{Easy,Medium,Hard}-v0`` (tasks of one difficulty level
 from a task bank, :mod:`envs.task_bank`: the default bank unless ``tasks=FILE``; train split
 unless ``split=``), each with a ``...Dense-v0`` twin (``reward_mode="dense"``).
+``CSpaceGym/ViewpointPlanning-v0`` (and its ``Dense`` twin): place viewpoints until every
+feature of the inspection housing's task is acquired (:mod:`envs.planning_env`).
 Episodes are truncated by the env itself after ``horizon`` (20) steps
 (``gymnasium.make(id, horizon=N)``).
 """
@@ -27,13 +29,26 @@ _VARIANTS = {
     "CSpaceGym/ViewpointSearchHard": dict(task="randomised", level="hard"),
 }
 
-ENV_IDS: list[str] = []
+#: The viewpoint-search ids (every one has the native vector entry point).
+SEARCH_IDS: list[str] = []
 for _name, _kw in _VARIANTS.items():
     for _suffix, _reward in (("", "sparse"), ("Dense", "dense")):
         _id = f"{_name}{_suffix}-v0"
-        ENV_IDS.append(_id)
+        SEARCH_IDS.append(_id)
         if _id not in registry:
             register(id=_id, entry_point=_ENTRY, vector_entry_point=_VECTOR_ENTRY,
                      kwargs={**_kw, "reward_mode": _reward})
 
-__all__ = ["ENV_IDS"]
+_PLANNING_ENTRY = "envs.planning_env:ViewpointPlanningEnv"
+#: The viewpoint-planning ids (:mod:`envs.planning_env`).
+PLANNING_IDS: list[str] = []
+for _suffix, _reward in (("", "sparse"), ("Dense", "dense")):
+    _id = f"CSpaceGym/ViewpointPlanning{_suffix}-v0"
+    PLANNING_IDS.append(_id)
+    if _id not in registry:
+        register(id=_id, entry_point=_PLANNING_ENTRY, kwargs={"reward_mode": _reward})
+
+#: Every id: the search ids, then the planning ids.
+ENV_IDS: list[str] = [*SEARCH_IDS, *PLANNING_IDS]
+
+__all__ = ["ENV_IDS", "PLANNING_IDS", "SEARCH_IDS"]

@@ -1,7 +1,7 @@
 """``ViewpointSearchVectorEnv``: N viewpoint-search sub-envs stepped in one pass.
 
 ``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` builds it for
-every id of :data:`envs.ENV_IDS` (the same keyword arguments as the single env, plus
+every id of :data:`envs.SEARCH_IDS` (the same keyword arguments as the single env, plus
 ``autoreset_mode``). With the same seeds it returns the same observations, rewards,
 terminations, truncations and infos as N :class:`envs.viewpoint_env.ViewpointSearchEnv`
 (``tests/test_vector_env.py``, step by step, autoreset included).

@@ -7,7 +7,7 @@ import envs
 from cspace_gym.spaces.occlusion_check import _max_lower_envelope
 from envs.batch_check import BatchCheck, envelope_max
 
-BASE_IDS = [i for i in envs.ENV_IDS if "Dense" not in i]
+BASE_IDS = [i for i in envs.SEARCH_IDS if "Dense" not in i]
 
 
 def test_envelope_max_matches_all_pairs():

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from envs import ENV_IDS
+from envs import SEARCH_IDS as ENV_IDS
 from envs.viewpoint_env import SHAPING, STEP_COST, ViewpointSearchEnv
 
 SPARSE = [i for i in ENV_IDS if "Dense" not in i]

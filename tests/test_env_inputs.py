@@ -5,7 +5,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from envs import ENV_IDS, fanuc
+from envs import SEARCH_IDS as ENV_IDS, fanuc
 from envs.analytic import GROUPS, SCALES
 from envs.observation import KIND_CODE, MAX_FEATURES
 from envs.viewpoint_env import ViewpointSearchEnv

@@ -242,7 +242,7 @@ def _run(env_id, n_oracle=N_ORACLE, n_random=N_RANDOM, seed=None, per_task=POSES
     u = env.unwrapped
     # one seed per id (a Dense twin has the same dynamics: with the same seed it would replay
     # its sparse twin's poses exactly)
-    rng = np.random.default_rng(SEED + envs.ENV_IDS.index(env_id) if seed is None else seed)
+    rng = np.random.default_rng(SEED + envs.SEARCH_IDS.index(env_id) if seed is None else seed)
     rows = []  # (source, env success, independent success, reason, info)
     try:
         judge = None
@@ -266,11 +266,11 @@ def _run(env_id, n_oracle=N_ORACLE, n_random=N_RANDOM, seed=None, per_task=POSES
 #: (.ci/run).
 QUICK_IDS = ("CSpaceGym/ViewpointSearch-v0", "CSpaceGym/ViewpointSearchRandom-v0",
              "CSpaceGym/ViewpointSearchMulti-v0")
-CONTRACT_IDS = [i if i in QUICK_IDS else pytest.param(i, marks=pytest.mark.slow) for i in envs.ENV_IDS]
+CONTRACT_IDS = [i if i in QUICK_IDS else pytest.param(i, marks=pytest.mark.slow) for i in envs.SEARCH_IDS]
 
 
 def test_every_registered_id_has_a_measured_floor():
-    assert set(RECALL_FLOOR) == set(envs.ENV_IDS)
+    assert set(RECALL_FLOOR) == set(envs.SEARCH_IDS)
 
 
 @pytest.fixture(scope="module", params=CONTRACT_IDS)

@@ -83,7 +83,7 @@ def _run(env_id, mode, seed, steps=STEPS, **kw):
     return outcomes
 
 
-@pytest.mark.parametrize("env_id", envs.ENV_IDS)
+@pytest.mark.parametrize("env_id", envs.SEARCH_IDS)
 def test_vector_env_equals_single_envs(env_id):
     outcomes = _run(env_id, "next_step", seed=7, horizon=3)
     assert ("success", True) in outcomes and any(o[0] == "fail" for o in outcomes)

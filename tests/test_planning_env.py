@@ -1,0 +1,128 @@
+"""The planning env ``CSpaceGym/ViewpointPlanning-v0`` and its task bank (envs.planning_tasks)."""
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import envs
+from envs.planning_tasks import FIELDS, PlanningActionMap, PlanningBank, build_planning_bank
+from envs.task_bank import split_of
+
+N_TASKS = 3
+
+
+@pytest.fixture(scope="module")
+def bank_path(tmp_path_factory):
+    path = tmp_path_factory.mktemp("planning") / "bank.npz"
+    build_planning_bank(N_TASKS, seed=0, k_range=(4, 6), progress=False).save(path)
+    return path
+
+
+def test_ids_registered():
+    assert envs.PLANNING_IDS == ["CSpaceGym/ViewpointPlanning-v0", "CSpaceGym/ViewpointPlanningDense-v0"]
+    assert set(envs.PLANNING_IDS) <= set(envs.ENV_IDS) and not set(envs.PLANNING_IDS) & set(envs.SEARCH_IDS)
+
+
+def test_bank_contents(bank_path):
+    b = PlanningBank.load(bank_path)
+    a = b.arrays
+    assert len(b) == N_TASKS and b.meta["orientation_set_size"] == 12
+    for i in range(N_TASKS):
+        k, n = int(a["n_features"][i]), int(a["optimal_viewpoints"][i])
+        assert 4 <= k <= 6 and 1 <= n <= k
+        idx = a["feature_index"][i]
+        assert np.all(np.diff(idx[:k]) > 0) and np.all(idx[k:] == -1)
+        assert a["lower_bound"][i] <= n <= a["greedy_count"][i]
+        assert b.task(i, _scene()).split == split_of(0, i)
+        acq = a["plan_acquires"][i, :n, :k]
+        assert acq.any(axis=0).all() and not a["plan_acquires"][i, n:].any()
+
+
+def _scene():
+    from cspace_gym.scene import load_scene
+    return load_scene("inspection")
+
+
+def test_bank_rejects_corrupt_file(bank_path, tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(bank_path.read_bytes()[:200])
+    with pytest.raises(ValueError, match="corrupt"):
+        PlanningBank.load(bad)
+    with pytest.raises(ValueError, match="no such file"):
+        PlanningBank.load(tmp_path / "none.npz")
+
+
+def test_action_map_round_trip():
+    amap = PlanningActionMap(_scene())
+    rng = np.random.default_rng(0)
+    for a in rng.uniform(-0.9, 0.9, (20, 6)):
+        o = amap.orientation_index(a)
+        T = amap.pose(a)
+        np.testing.assert_allclose(T[:3, :3], amap.rotations[o], atol=1e-12)
+        b = amap.action(T, o)
+        assert b is not None
+        np.testing.assert_allclose(amap.pose(b), T, atol=1e-9)
+
+
+def test_check_env(bank_path):
+    from gymnasium.utils.env_checker import check_env
+
+    for env_id in envs.PLANNING_IDS:
+        e = gym.make(env_id, tasks=str(bank_path), split="all")
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            warnings.filterwarnings("ignore", message=".*render.*")   # render() without a render_mode: the warn path
+            check_env(e.unwrapped, skip_render_check=True)
+        e.close()
+
+
+def test_determinism(bank_path):
+    runs = []
+    for _ in range(2):
+        e = gym.make("CSpaceGym/ViewpointPlanningDense-v0", tasks=str(bank_path), split="all")
+        obs, info = e.reset(seed=3)
+        e.action_space.seed(5)
+        trace = [obs["features"].copy(), info["features"]]
+        for _ in range(4):
+            obs, r, term, trunc, info = e.step(e.action_space.sample())
+            trace += [obs["sensor_pose"].copy(), obs["acquired"].copy(), r]
+        e.close()
+        runs.append(trace)
+    for x, y in zip(*runs):
+        assert np.array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_oracle_optimal_plan_in_k_opt_steps(bank_path):
+    """The planner's optimal plan, replayed, acquires every feature in exactly K_opt steps."""
+    e = gym.make("CSpaceGym/ViewpointPlanning-v0", tasks=str(bank_path), split="all")
+    u = e.unwrapped
+    seen = set()
+    for seed in range(12):
+        obs, info = e.reset(seed=seed)
+        if u.task.index in seen:
+            continue
+        seen.add(u.task.index)
+        k_opt = info["optimal_viewpoints"]
+        total, steps, term = 0.0, 0, False
+        for a in u.task.plan_actions:
+            obs, r, term, trunc, info = e.step(a)
+            total, steps = total + r, steps + 1
+        assert term and steps == k_opt and info["success"]
+        assert obs["acquired"].sum() == len(info["features"])
+        assert total == pytest.approx(len(info["features"]) - 0.01 * k_opt)
+    assert len(seen) == N_TASKS
+    e.close()
+
+
+def test_truncated_at_twice_k(bank_path):
+    e = gym.make("CSpaceGym/ViewpointPlanning-v0", tasks=str(bank_path), split="all", confirm="analytic")
+    obs, info = e.reset(seed=0)
+    k = len(info["features"])
+    away = np.array([1, 1, 1, 1, 1, 1], np.float32)
+    for step in range(1, 2 * k + 1):
+        obs, r, term, trunc, info = e.step(away)
+        assert not term and trunc == (step == 2 * k)
+    with pytest.raises(ValueError, match="finite"):
+        e.step(np.full(6, np.nan))
+    e.close()
