@@ -80,7 +80,7 @@ def register(name: str) -> Callable[[type[Agent]], type[Agent]]:
 
 
 def _load_all() -> None:
-    from . import sb3, search, simple  # noqa: F401  (registration side effect)
+    from . import planning, sb3, search, simple  # noqa: F401  (registration side effect)
 
 
 def agent_names() -> list[str]:

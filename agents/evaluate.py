@@ -305,12 +305,13 @@ def add_evaluate(subparsers) -> argparse.ArgumentParser:
         "evaluate", help="evaluate agents on held-out seeds against the C-space ground truth",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--agents", required=True,
-                   help="comma-separated: random, normal-offset, random-search, cem, oracle, oracle-center, "
+                   help="comma-separated: random, normal-offset, random-search, cem, oracle, oracle-center, greedy-cspace (planning ids), "
                         "ppo:PATH, sac:PATH")
     p.add_argument("--env", required=True, help="env id, e.g. CSpaceGym/ViewpointSearch-v0")
     p.add_argument("--episodes", type=_positive, required=True)
     p.add_argument("--seed", type=int, default=0, help=f"episode k uses reset seed {TEST_SEED_BASE} + SEED + k")
-    p.add_argument("--budget", type=_positive, default=100, help="evaluations (env steps) per episode")
+    p.add_argument("--budget", type=_positive, default=100,
+                   help="evaluations (env steps) per episode (planning ids: their own budget, 2K steps)")
     p.add_argument("--json", required=True, help="output JSON path")
     p.add_argument("--plot", default=None, help="output PNG: success rate against evaluation budget")
     p.add_argument("--no-margins", action="store_true", help="skip the margin of successful poses")
@@ -325,13 +326,22 @@ def add_evaluate(subparsers) -> argparse.ArgumentParser:
 def _run(args) -> int:
     import gymnasium as gym
 
-    import envs  # noqa: F401
+    import envs
 
     names = [a.strip() for a in args.agents.split(",") if a.strip()]
     if not names:
         raise ValueError("--agents: no agent given")
     if args.env not in gym.registry:
         raise ValueError(f"unknown env id {args.env!r}")
+    if args.env in envs.PLANNING_IDS:       # its own protocol and figures (agents.planning)
+        from .planning import evaluate_planning, planning_table
+
+        result = evaluate_planning(args.env, names, args.episodes, args.seed, split=args.split, tasks=args.tasks,
+                                   progress=not args.no_progress)
+        print(planning_table(result))
+        write_json(result, args.json)
+        print(f"wrote {args.json}")
+        return 0
     result = evaluate(args.env, names, args.episodes, args.seed, args.budget, margins=not args.no_margins,
                       progress=not args.no_progress, split=args.split, tasks=args.tasks)
     print(table(result))

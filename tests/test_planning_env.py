@@ -126,3 +126,20 @@ def test_truncated_at_twice_k(bank_path):
     with pytest.raises(ValueError, match="finite"):
         e.step(np.full(6, np.nan))
     e.close()
+
+
+def test_greedy_cspace_and_random_search_evaluation(bank_path, tmp_path):
+    """``evaluate`` on a planning id: greedy-cspace acquires everything, never below the optimum."""
+    import json
+
+    from agents.cli import main
+
+    out = tmp_path / "eval.json"
+    assert main(["evaluate", "--env", "CSpaceGym/ViewpointPlanning-v0", "--agents", "greedy-cspace,random-search",
+                 "--episodes", "3", "--split", "all", "--tasks", str(bank_path), "--json", str(out),
+                 "--no-progress"]) == 0
+    res = json.loads(out.read_text())
+    g, r = res["agents"]["greedy-cspace"], res["agents"]["random-search"]
+    assert g["success_rate"] == 1.0 and g["ratio_mean"] >= 1.0
+    assert min(float(k) for k in g["ratio_distribution"]) >= 1.0
+    assert 0.0 <= r["acquired_share_mean"] <= 1.0 and r["episodes"] == 3
