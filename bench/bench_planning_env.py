@@ -35,7 +35,7 @@ def main() -> int:
     a = bank.arrays
     out = {"load_average": os.getloadavg(), "reference_s": ref, "tasks": args.n, "build_s": build_s,
            "build_s_per_task": build_s / args.n, "build_x_reference_per_task": build_s / args.n / ref,
-           "plan_s_mean": float(a["plan_seconds"].mean()), "rejected_draws": int(a["attempt"].sum()),
+           "rejected_draws": int(a["attempt"].sum()),
            "tasks_redrawn": int((a["attempt"] > 0).sum()),
            "optimal_viewpoints": {str(k): int((a["optimal_viewpoints"] == k).sum())
                                   for k in np.unique(a["optimal_viewpoints"])},

@@ -74,7 +74,7 @@ _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 FIELDS = {
     "attempt": ("int64", ()), "n_features": ("int64", ()), "feature_index": ("int64", (MAX_K,)),
     "optimal_viewpoints": ("int64", ()), "lower_bound": ("int64", ()), "greedy_count": ("int64", ()),
-    "status": ("int64", ()), "split": ("int64", ()), "plan_seconds": ("float64", ()),
+    "status": ("int64", ()), "split": ("int64", ()),
     "plan_action": ("float64", (MAX_K, 6)), "plan_pose": ("float64", (MAX_K, 4, 4)),
     "plan_acquires": ("bool", (MAX_K, MAX_K)),
 }
@@ -302,7 +302,6 @@ def build_planning_bank(n: int, seed: int = 0, n_per_face: int = N_PER_FACE, k_r
         r["optimal_viewpoints"][i], r["lower_bound"][i] = plan.count, plan.lower_bound
         r["greedy_count"][i], r["status"][i] = plan.greedy_count, STATUS.index(plan.status)
         r["split"][i] = SPLITS.index(split_of(seed, i))
-        r["plan_seconds"][i] = plan.seconds
         for j, (vp, act) in enumerate(zip(plan.viewpoints, acts)):
             r["plan_action"][i, j], r["plan_pose"][i, j] = act, vp.pose
             r["plan_acquires"][i, j, [names.index(nm) for nm in vp.features]] = True

@@ -143,3 +143,13 @@ def test_greedy_cspace_and_random_search_evaluation(bank_path, tmp_path):
     assert g["success_rate"] == 1.0 and g["ratio_mean"] >= 1.0
     assert min(float(k) for k in g["ratio_distribution"]) >= 1.0
     assert 0.0 <= r["acquired_share_mean"] <= 1.0 and r["episodes"] == 3
+
+
+def test_bank_build_is_deterministic(bank_path, tmp_path):
+    """Same seed, same bytes; and a smaller bank is a prefix of a larger one (task i depends on (seed, i))."""
+    a = build_planning_bank(1, seed=0, k_range=(4, 6), progress=False).save(tmp_path / "a.npz")
+    b = build_planning_bank(1, seed=0, k_range=(4, 6), progress=False).save(tmp_path / "b.npz")
+    assert a.read_bytes() == b.read_bytes()
+    small, big = PlanningBank.load(a), PlanningBank.load(bank_path)
+    for k in FIELDS:
+        assert np.array_equal(small.arrays[k][0], big.arrays[k][0]), k
