@@ -54,10 +54,10 @@ import numpy as np
 from cspace_gym.planning import incidence_cone_grid, plan_viewpoints
 from cspace_gym.planning.orientations import CONE_SHARE, DEFAULT_CONE_DEG, cone_eulers, faces
 from cspace_gym.scene import load_scene
-from cspace_gym.transforms import make_transform
+from cspace_gym.transforms import euler_zyx, make_transform
 
 from .action import disk, undisk
-from .task_bank import SPLITS, split_of
+from .task_bank import SPLIT_CUTS, SPLITS, split_of
 
 FORMAT_VERSION = 1
 FAMILY = "inspection-subsets"
@@ -93,7 +93,6 @@ class PlanningActionMap:
         half = DEFAULT_CONE_DEG if mi is None else CONE_SHARE * float(mi)
         e = cone_eulers(self.n_per_face, half)
         # tilt point of each cone orientation: the optical axis' lateral components over sin(cone)
-        from cspace_gym.transforms import euler_zyx
         axes = euler_zyx(e)[:, :, 2]
         self.tilt_points = axes[:, :2] / max(np.sin(np.radians(half)), 1e-12)                     # (n, 2)
         ref = scene.sensor.device(scene.sensor.reference)
@@ -311,6 +310,6 @@ def build_planning_bank(n: int, seed: int = 0, n_per_face: int = N_PER_FACE, k_r
                                "tasks; build fewer tasks or raise the budget")
     cell.close()
     meta = {"family": FAMILY, "seed": int(seed), "scene": SCENE, "n_per_face": amap.n_per_face,
-            "orientation_set_size": amap.size, "k_range": [lo, hi], "split_cuts": "envs.task_bank.SPLIT_CUTS",
+            "orientation_set_size": amap.size, "k_range": [lo, hi], "split_cuts": list(SPLIT_CUTS),
             "optimum": "exact for the action's orientation set O"}
     return PlanningBank(arrays, meta)
