@@ -3,6 +3,7 @@ step time and ``evaluate`` of greedy-cspace and random-search on a split, with t
 workload of bench/timing.py timed in the same run (the machine may be shared: quote ratios).
 
     python bench/bench_planning_env.py --n 40 --episodes 10 --json bench_planning_env.json
+    python bench/bench_planning_env.py --classify 10 --bank planning_bank.npz   # why draws were rejected
 """
 from __future__ import annotations
 
@@ -16,6 +17,62 @@ import numpy as np
 from timing import median_time, reference_workload
 
 
+def classify(bank_path: str, n_tasks: int) -> dict:
+    """Replay every rejected draw of the first ``n_tasks`` tasks of a bank built with seed 0 and
+    count the stage at which its optimal plan fails (the build's redraw rule)."""
+    from collections import Counter
+
+    from cspace_gym.planning import plan_viewpoints
+    from cspace_gym.scene import load_scene
+    from envs.acquisition import acquire
+    from envs.analytic import AnalyticCheck
+    from envs.cell import Cell
+    from envs.plan_command import HOME_DEG, cell_ik
+    from envs.planning_tasks import K_MAX, K_MIN, PlanningActionMap, PlanningBank
+    from envs.render import RenderCheck
+
+    bank = PlanningBank.load(bank_path)
+    sc = load_scene("inspection")
+    amap, ik = PlanningActionMap(sc, int(bank.meta["n_per_face"])), cell_ik(sc.robot)
+    checks = [AnalyticCheck(sc, [f]) for f in sc.features]
+    cell = Cell(sc)
+    renderer = RenderCheck(cell)
+    causes: Counter = Counter()
+    for i in range(min(n_tasks, len(bank))):
+        for attempt in range(int(bank.arrays["attempt"][i])):
+            rng = np.random.default_rng(np.random.SeedSequence([0, i, attempt]))
+            k = int(rng.integers(K_MIN, K_MAX + 1))
+            idx = np.sort(rng.choice(len(sc.features), size=k, replace=False))
+            feats = [sc.features[j] for j in idx]
+            plan = plan_viewpoints(sc.sensor, feats, amap.rotations, bodies=[sc.object_body, *sc.occluders],
+                                   robot=sc.robot, ik=ik, home_deg=HOME_DEG, rng=rng)
+            if plan.uncoverable:
+                causes["uncoverable"] += 1
+                continue
+            acts = [amap.action(vp.pose, vp.rotation) for vp in plan.viewpoints]
+            if any(a is None for a in acts):
+                causes["outside the action box"] += 1
+                continue
+            names = [f.name for f in feats]
+            got, q = np.zeros(k, bool), np.asarray(HOME_DEG, float).copy()
+            for vp, a in zip(plan.viewpoints, acts):
+                r = acquire(cell, renderer, feats, [checks[j] for j in idx], np.flatnonzero(~got), amap.pose(a), q)
+                want = {names.index(n) for n in vp.features} - set(np.flatnonzero(got).tolist())
+                tag = ",".join(vp.features)
+                if not len(r.solutions):
+                    causes[f"no IK: {tag}"] += 1
+                elif not want <= set(r.inside):
+                    causes[f"analytic check: {tag}"] += 1
+                elif r.collision_free is False:
+                    causes[f"collision: {tag}"] += 1
+                elif not want <= set(r.newly):
+                    causes[f"render: {tag}"] += 1
+                got[r.newly], q = True, r.joints
+    cell.close()
+    return {"tasks": min(n_tasks, len(bank)), "rejected_draws": int(bank.arrays["attempt"][:n_tasks].sum()),
+            "failing_viewpoints": dict(causes)}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=40, help="tasks in the bank")
@@ -23,7 +80,12 @@ def main() -> int:
     ap.add_argument("--split", default="test")
     ap.add_argument("--bank", default="planning_bank.npz")
     ap.add_argument("--json", default="bench_planning_env.json")
+    ap.add_argument("--classify", type=int, default=0, metavar="N",
+                    help="only classify the rejected draws of the first N tasks of --bank")
     args = ap.parse_args()
+    if args.classify:
+        print(json.dumps(classify(args.bank, args.classify), indent=1))
+        return 0
     from agents.planning import evaluate_planning, planning_table
     from envs.planning_tasks import build_planning_bank
 
