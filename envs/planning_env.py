@@ -25,6 +25,8 @@ __all__ = ["ViewpointPlanningEnv", "default_planning_bank"]
 
 #: Tasks of the default planning bank (``$CSPACE_GYM_PLANNING_N`` overrides), its seed.
 DEFAULT_N, DEFAULT_SEED = 60, 0
+#: Time budget (s) of the default bank's build (measured about 6 s per task on a shared machine).
+DEFAULT_BUILD_BUDGET_S = 1800.0
 DEFAULT_N_ENV = "CSPACE_GYM_PLANNING_N"
 #: Bound (m) of the observed positions (object frame; the robot's reach is 1.8 m from its base).
 OBS_M = 5.0
@@ -32,7 +34,8 @@ OBS_M = 5.0
 
 def default_planning_bank() -> PlanningBank:
     """The default planning bank, built once into :func:`envs.task_bank.cache_dir` (a lock file
-    serialises concurrent first uses)."""
+    serialises concurrent first uses; the build stops with a ``RuntimeError`` beyond
+    :data:`DEFAULT_BUILD_BUDGET_S`)."""
     raw = os.environ.get(DEFAULT_N_ENV, "")
     if raw and (not raw.isdigit() or int(raw) < 1):
         raise ValueError(f"${DEFAULT_N_ENV} must be a positive integer (tasks), got {raw!r}")
@@ -45,7 +48,7 @@ def default_planning_bank() -> PlanningBank:
             if not path.is_file():
                 print(f"cspace-gym: building the default planning bank ({n} tasks) into {path}; this happens once",
                       file=sys.stderr)
-                build_planning_bank(n, DEFAULT_SEED).save(path)
+                build_planning_bank(n, DEFAULT_SEED, time_budget_s=DEFAULT_BUILD_BUDGET_S).save(path)
     return PlanningBank.load(path)
 
 
