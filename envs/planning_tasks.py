@@ -40,7 +40,6 @@ split rule) and the per-task arrays of :data:`FIELDS` (features padded to :data:
 """
 from __future__ import annotations
 
-import io
 import json
 import os
 import sys
@@ -56,6 +55,7 @@ from cspace_gym.planning.orientations import CONE_SHARE, DEFAULT_CONE_DEG, cone_
 from cspace_gym.scene import load_scene
 from cspace_gym.transforms import euler_zyx, make_transform
 
+from .npz_file import write_npz
 from .action import disk, undisk
 from .task_bank import SPLIT_CUTS, SPLITS, split_of
 
@@ -68,7 +68,6 @@ LATERAL_MM = 350.0
 DEPTH_PAD_MM = 150.0
 MAX_ATTEMPTS = 20
 STATUS = ("optimal", "time_limit")
-_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 #: Per-task arrays: name -> (dtype, shape after the task axis).
 FIELDS = {
@@ -181,22 +180,10 @@ class PlanningBank:
 
     def save(self, path) -> Path:
         """Write the bank atomically (a temporary file renamed into place)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + f".tmp{os.getpid()}")
         members = {"format_version": np.array(FORMAT_VERSION, np.int64),
                    "meta": np.array(json.dumps(self.meta, sort_keys=True))}
         members.update({k: np.ascontiguousarray(self.arrays[k]) for k in FIELDS})
-        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
-            for name, arr in members.items():
-                buf = io.BytesIO()
-                np.lib.format.write_array(buf, arr, allow_pickle=False)
-                info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_DATE)
-                info.compress_type = zipfile.ZIP_DEFLATED
-                info.external_attr = 0o644 << 16
-                z.writestr(info, buf.getvalue())
-        os.replace(tmp, path)
-        return path
+        return write_npz(path, members)
 
     @classmethod
     def load(cls, path) -> "PlanningBank":

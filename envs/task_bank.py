@@ -51,7 +51,6 @@ from __future__ import annotations
 
 import fcntl
 import hashlib
-import io
 import json
 import os
 import sys
@@ -62,6 +61,7 @@ import numpy as np
 
 from cspace_gym.feature import Feature
 
+from .npz_file import write_npz
 from .tasks import FAMILIES, REACH_SAMPLES, Task, base_scene, task_from_parts
 
 FORMAT_VERSION = 1
@@ -88,7 +88,6 @@ MAX_F, MAX_O = 3, 4
 #: Feature kind codes of the ``feature_kind`` field (-1: no feature in the slot).
 KIND_CODES = {"planar": 0, "convex": 1, "concave": 2}
 _KIND_NAME = {v: k for k, v in KIND_CODES.items()}
-_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 #: Per-task arrays of the file: name -> (dtype, shape after the task axis).
 FIELDS = {
@@ -224,22 +223,10 @@ class TaskBank:
     # ------------------------------------------------------------------ file
     def save(self, path) -> Path:
         """Write the bank (atomically: a temporary file renamed into place)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + f".tmp{os.getpid()}")
         members = {"format_version": np.array(FORMAT_VERSION, np.int64),
                    "meta": np.array(json.dumps(self.meta, sort_keys=True))}
         members.update({k: np.ascontiguousarray(self.arrays[k]) for k in FIELDS})
-        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
-            for name, arr in members.items():
-                buf = io.BytesIO()
-                np.lib.format.write_array(buf, arr, allow_pickle=False)
-                info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_DATE)
-                info.compress_type = zipfile.ZIP_DEFLATED
-                info.external_attr = 0o644 << 16
-                z.writestr(info, buf.getvalue())
-        os.replace(tmp, path)
-        return path
+        return write_npz(path, members)
 
     @classmethod
     def load(cls, path) -> "TaskBank":
