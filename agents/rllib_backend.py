@@ -36,7 +36,6 @@ Output directory (the stable-baselines3 path's layout)
 from __future__ import annotations
 
 import csv
-import json
 import os
 import platform
 import shutil
@@ -47,8 +46,7 @@ from dataclasses import asdict
 import numpy as np
 
 from .evaluate import TEST_SEED_BASE, VALIDATION_SEED_BASE
-from .train import (TrainConfig, atomic_write_json, evaluate_policy, fixed_settings, make_logger,
-                    resume_mismatch, train_seed)
+from .train import TrainConfig, atomic_write_json, evaluate_policy, make_logger, run_state, train_seed
 
 ENV_NAME = "cspace_gym_rllib_env"
 CONNECT_TIMEOUT_S = 3.0
@@ -259,20 +257,8 @@ def train_rllib(cfg: TrainConfig, resume: bool = False, progress: bool = True) -
     torch.set_num_threads(max(1, cfg.torch_threads))
     out = os.path.abspath(cfg.out)
     ck = os.path.join(out, "checkpoints")
-    state = {"evals": [], "wall_s": 0.0, "resume_count": 0, "timesteps": 0}
-    if resume:
-        sp = os.path.join(ck, "state.json")
-        if not os.path.exists(sp):
-            raise ValueError(f"--resume: no checkpoint at {sp}")
-        with open(sp) as fh:
-            prev = json.load(fh)
-        diff = resume_mismatch(cfg, prev)
-        if diff:
-            raise ValueError(f"--resume: the checkpoint at {ck} was trained with other settings ("
-                             + "; ".join(diff) + "): resume with the checkpoint's values or train anew")
-        state.update(prev)
-        state["resume_count"] = int(prev.get("resume_count", 0)) + 1
-    state.update(fixed_settings(cfg))
+    sp = os.path.join(ck, "state.json")
+    state = run_state(cfg, sp, sp, resume)
     cpus = int(connect(cfg.address or None).cluster_resources().get("CPU", 0))
     if cfg.env_runners > cpus:
         raise ValueError(f"--env-runners {cfg.env_runners}: the Ray cluster has {cpus} CPUs and every env runner "

@@ -176,6 +176,26 @@ def resume_mismatch(cfg: TrainConfig, saved: dict) -> list[str]:
     return out
 
 
+def run_state(cfg: TrainConfig, state_path: str, checkpoint: str, resume: bool) -> dict:
+    """A run's state (``evals``, ``wall_s``, ``resume_count``, ``timesteps`` and the fixed
+    settings): fresh, or with ``resume`` the checkpoint's ``state.json`` at ``state_path``, refused
+    (one ValueError) when ``checkpoint`` is missing or was trained with other fixed settings."""
+    state = {"evals": [], "wall_s": 0.0, "resume_count": 0, "timesteps": 0}
+    if resume:
+        if not os.path.exists(checkpoint):
+            raise ValueError(f"--resume: no checkpoint at {checkpoint}")
+        with open(state_path) as fh:
+            prev = json.load(fh)
+        diff = resume_mismatch(cfg, prev)
+        if diff:
+            raise ValueError(f"--resume: the checkpoint at {checkpoint} was trained with other settings ("
+                             + "; ".join(diff) + "): resume with the checkpoint's values or train anew")
+        state.update(prev)
+        state["resume_count"] = int(prev.get("resume_count", 0)) + 1
+    state.update(fixed_settings(cfg))
+    return state
+
+
 def _default(f):
     if f.default is not MISSING:
         return f.default
@@ -403,20 +423,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     out = os.path.abspath(cfg.out)
     os.makedirs(out, exist_ok=True)
     ck = os.path.join(out, "checkpoints")
-    state = {"evals": [], "wall_s": 0.0, "resume_count": 0, "timesteps": 0}
     last = os.path.join(ck, "last.zip")
-    if resume:
-        if not os.path.exists(last):
-            raise ValueError(f"--resume: no checkpoint at {last}")
-        with open(os.path.join(ck, "state.json")) as fh:
-            prev = json.load(fh)
-        diff = resume_mismatch(cfg, prev)
-        if diff:
-            raise ValueError(f"--resume: the checkpoint at {last} was trained with other settings ("
-                             + "; ".join(diff) + "): resume with the checkpoint's values or train anew")
-        state.update(prev)
-        state["resume_count"] = int(prev.get("resume_count", 0)) + 1
-    state.update(fixed_settings(cfg))
+    state = run_state(cfg, os.path.join(ck, "state.json"), last, resume)
     venv = make_vec(cfg, state["resume_count"])
     eval_env = gym.make(cfg.env, horizon=cfg.horizon, split="validation")   # never the test split
     try:

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .render import depth_range
+
 
 def feature_confirms(res, sensor) -> np.ndarray:
     """(F,) bool per feature of a :class:`envs.render.RenderResult`: the robot reached the pose
@@ -21,11 +23,7 @@ def feature_confirms(res, sensor) -> np.ndarray:
     :func:`envs.render.render_confirms`)."""
     ok = np.full(len(res.features), bool(res.reachable and res.devices))
     for name, d in res.devices.items():
-        dev = sensor.device(name)
-        lo, hi = dev.frustum.near, dev.frustum.far
-        if dev.depth_limits is not None:
-            lo = max(lo, dev.depth_limits[0] or lo)
-            hi = min(hi, dev.depth_limits[1] if dev.depth_limits[1] is not None else hi)
+        lo, hi = depth_range(sensor.device(name))
         good = d.in_image & d.visible & (d.depth_mm >= lo) & (d.depth_mm <= hi)
         for j in range(len(res.features)):
             ok[j] &= bool(np.all(good[d.feature == j]))

@@ -286,11 +286,17 @@ def render_confirms(res: RenderResult, sensor) -> bool:
     if not res.ok:
         return False
     for name, d in res.devices.items():
-        dev = sensor.device(name)
-        lo, hi = dev.frustum.near, dev.frustum.far
-        if dev.depth_limits is not None:
-            lo = max(lo, dev.depth_limits[0] or lo)
-            hi = min(hi, dev.depth_limits[1] if dev.depth_limits[1] is not None else hi)
+        lo, hi = depth_range(sensor.device(name))
         if np.any(d.depth_mm < lo) or np.any(d.depth_mm > hi):
             return False
     return True
+
+
+def depth_range(dev) -> tuple[float, float]:
+    """(lo, hi) mm: the depths a device measures at, its near/far range narrowed by its depth
+    limits (the paper's C5 accuracy range) where it has them."""
+    lo, hi = dev.frustum.near, dev.frustum.far
+    if dev.depth_limits is not None:
+        lo = max(lo, dev.depth_limits[0] or lo)
+        hi = min(hi, dev.depth_limits[1] if dev.depth_limits[1] is not None else hi)
+    return lo, hi
