@@ -267,6 +267,7 @@ def train_rllib(cfg: TrainConfig, resume: bool = False, progress: bool = True) -
     seed = train_seed(cfg.seed, state["resume_count"])
     algo = build_config(cfg, seed).build_algo()
     eval_env = gym.make(cfg.env, horizon=cfg.horizon, split="validation")   # never the test split
+    logger = None
     try:
         done = 0
         if resume:
@@ -338,5 +339,7 @@ def train_rllib(cfg: TrainConfig, resume: bool = False, progress: bool = True) -
         atomic_write_json(os.path.join(out, "config.json"), conf)
         return conf
     finally:
+        if logger is not None:
+            logger.close()          # the CSV file handle (a leaked one warns when collected)
         eval_env.close()
         algo.stop()

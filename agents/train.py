@@ -427,6 +427,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     state = run_state(cfg, os.path.join(ck, "state.json"), last, resume)
     venv = make_vec(cfg, state["resume_count"])
     eval_env = gym.make(cfg.env, horizon=cfg.horizon, split="validation")   # never the test split
+    model = None
     try:
         if resume:
             cls = sb3.PPO if cfg.algo == "ppo" else sb3.SAC
@@ -461,6 +462,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         atomic_write_json(os.path.join(out, "config.json"), conf)
         return conf
     finally:
+        if model is not None:
+            model.logger.close()    # the CSV file handle (a leaked one warns when collected)
         venv.close()
         eval_env.close()
 

@@ -3,9 +3,11 @@
 Default run: a few minutes; ``-m slow`` adds the 2000-episode random-agent check."""
 from __future__ import annotations
 
+import gc
 import json
 import math
 import os
+import warnings
 
 import numpy as np
 import pytest
@@ -256,7 +258,12 @@ def test_tiny_ppo_trains_saves_resumes_and_evaluates(tmp_path):
     out = tmp_path / "ppo"
     cfg = TrainConfig("ppo", FIXED, 1024, str(out), seed=1, n_envs=2, vec="dummy", eval_every=512,
                       eval_episodes=4, checkpoint_every=512, n_steps=128)
-    conf = train(cfg, progress=False)
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always", ResourceWarning)
+        conf = train(cfg, progress=False)
+        gc.collect()
+    leaked = [str(w.message) for w in rec if issubclass(w.category, ResourceWarning) and str(out) in str(w.message)]
+    assert not leaked, leaked            # the logger's CSV file is closed when train returns
     assert conf["timesteps"] >= 1024
     for f in ("final_model.zip", "config.json", "eval.csv", "progress.csv", "checkpoints/last.zip",
               "checkpoints/state.json"):

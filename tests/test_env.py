@@ -1,4 +1,5 @@
 """The Gymnasium env: API conformance, determinism, oracle, constraints, vectorisation."""
+import gc
 import os
 import pickle
 import subprocess
@@ -48,6 +49,7 @@ def test_check_env(env_id):
     from gymnasium.utils.env_checker import check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
+    gc.collect()       # objects earlier tests left behind must not warn inside this check
     e = gym.make(env_id)
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")

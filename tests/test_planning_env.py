@@ -1,4 +1,5 @@
 """The planning env ``CSpaceGym/ViewpointPlanning-v0`` and its task bank (envs.planning_tasks)."""
+import gc
 import warnings
 
 import gymnasium as gym
@@ -68,6 +69,7 @@ def test_action_map_round_trip():
 def test_check_env(bank_path):
     from gymnasium.utils.env_checker import check_env
 
+    gc.collect()       # objects earlier tests left behind must not warn inside this check
     for env_id in envs.PLANNING_IDS:
         e = gym.make(env_id, tasks=str(bank_path), split="all")
         with warnings.catch_warnings():
