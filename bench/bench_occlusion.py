@@ -26,7 +26,7 @@ from cspace_gym.bodies import icosahedron_mesh, make_body
 from cspace_gym.spaces import c3_space
 from cspace_gym.spaces.occlusion import c6_space, line_of_sight_clear, occlusion_holes
 from cspace_gym.transforms import pose
-from timing import median_time  # noqa: E402
+from timing import median_time, reference_workload  # noqa: E402
 
 PAPER_C6_S = 1.32
 TARGET_S = 0.050
@@ -40,6 +40,8 @@ def many_holes() -> dict:
     from cspace_gym.orientation import OrientationRange
     from cspace_gym.scene import load_scene
 
+    ref = median_time(reference_workload, 5)
+    print(f"reference workload: {ref * 1e3:.1f} ms")
     scene = load_scene("machined")
     f = scene.feature("p4_floor")
     box = OrientationRange(np.array([-5.0, 20.0, -5.0]), np.array([5.0, 30.0, 5.0]))
@@ -80,12 +82,13 @@ def many_holes() -> dict:
     cube.sample_poses(1000, np.random.default_rng(1))
     t_small = time.perf_counter() - t
     print(f"10^4 small random holes: index build {t_small_index:.2f} s, sampling 1000 poses {t_small:.3f} s "
+          f"(together {(t_small_index + t_small) / ref:.1f}x reference) "
           f"(target 1 s with the build: {'met' if t_small_index + t_small <= 1.0 else 'MISSED'})")
     print(f"many holes: {n} holes (integration {t_int:.1f} s); index build {t_index:.2f} s; sampling 1000 poses "
-          f"{t_sample:.3f} s (+ build {t_index + t_sample:.2f} s; target 1 s: "
+          f"{t_sample:.3f} s (+ build {t_index + t_sample:.2f} s = {(t_index + t_sample) / ref:.1f}x reference; target 1 s: "
           f"{'met' if t_index + t_sample <= 1.0 else 'MISSED'}); contains on 2000 points: index {t_idx * 1e3:.1f} ms, "
           f"plain loop {t_loop * 1e3:.0f} ms ({t_loop / max(t_idx, 1e-9):.0f}x)")
-    return {"holes": n, "index_s": t_index, "sample_s": t_sample, "contains_index_s": t_idx, "loop_s": t_loop}
+    return {"reference_s": ref, "holes": n, "index_s": t_index, "sample_s": t_sample, "contains_index_s": t_idx, "loop_s": t_loop}
 
 
 def main(argv=None) -> dict:

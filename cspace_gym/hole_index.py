@@ -1,20 +1,33 @@
 """A spatial index over the convex holes of a C-space (the shadows of Eq. CV6-Difference).
 
 A C-space with occlusion is a convex part minus thousands of convex holes. Testing every
-point against every hole costs ``points x holes x rows``. Here each hole's axis-aligned box
-(clipped to the convex part's box) is registered in the cells of a grid over that box that
-the hole itself touches: first the cells of a :data:`COARSE` grid that its box overlaps,
-then, level by level, the eight children of each registered cell that are not entirely
-outside one of the hole's halfspaces, down to :data:`FINEST` cells per axis or until the
-registrations would pass :data:`MAX_REGISTRATIONS_PER_HOLE` per hole (an octree built
-breadth-first, all numpy). A long slanted shadow thus registers the cells along it, not its
-whole bounding box. A point looks up its cell, keeps the holes whose box contains it, and
-only those (point, hole) pairs are tested against the hole's halfspaces, padded to a common
-row count so that the test is one vectorised product per chunk of pairs.
+point against every hole costs ``points x holes x rows``. Here each hole is registered in the
+cells of a regular grid over the convex part's box that it may touch, and a point is tested
+only against the holes registered in its cell (and whose box contains it), with the holes'
+halfspaces padded to a common row count so that the test is one vectorised product per chunk
+of (point, hole) pairs. The answer is identical to the plain loop over holes (tested); only
+the work is smaller.
+
+Building it: a cell is registered for a hole when it meets the hole's box and is not entirely
+outside one of the hole's halfspaces (a cell box is outside ``a . x <= b`` when
+``a . centre - |a| . half > b``; at most :data:`TEST_ROWS` rows, any subset of a hole's
+halfspaces contains the hole, so the registrations stay a superset). Along one axis of the
+grid (the *column* axis, the one the holes' boxes are longest along) that condition is linear
+in the cell index for each row, so the registered cells of one column of cells form an
+interval computed in closed form, and the index stores these intervals (per column, the holes
+and their ranges), not the cells. The grid starts at :data:`COARSE` cells per axis and is
+doubled; the columns of a finer grid are only the children of the non-empty columns of the
+coarser one (a child cell lies in its parent), so the work follows the holes themselves: a
+long slanted shadow (a thin sheet crossing the whole space, the realistic case) costs the
+columns along it, not those of its bounding box. Doubling stops at :data:`FINEST`, once there
+are at most :data:`STOP_HOLES_PER_CELL` registrations per cell, when the columns would pass
+:data:`MAX_COLUMNS` or the registrations :data:`MAX_REGISTRATIONS`, or when a doubling no
+longer divides the registrations per cell by :data:`MIN_GAIN` (counted from the intervals,
+before the finer grid is kept).
 
 Why not an R-tree: ``rtree`` (libspatialindex) 1.4's bulk point query ``intersection_v`` took
-48 us per point on 10^4 boxes here (4.8 s for 10^5 points), the grid lookup well under 1 us.
-The answer is identical to the plain loop over holes (tested); only the work is smaller.
+48 us per point on 10^4 boxes here (4.8 s for 10^5 points), and the boxes of long shadows
+overlap almost everywhere, so a box index keeps most holes for every point.
 """
 from __future__ import annotations
 
@@ -27,13 +40,18 @@ from .types import BoolArray, FloatArray
 
 #: (point, hole) pairs tested per vectorised chunk (bounds the memory: pairs x rows x 3 floats).
 PAIR_CHUNK = 100_000
-#: Cells per axis of the first grid and of the finest one (powers of two).
-COARSE, FINEST = 8, 128
-#: Refinement stops before the (cell, hole) registrations pass this many per hole (plus 10^5).
-MAX_REGISTRATIONS_PER_HOLE = 64
+#: Floats of row coefficients gathered per vectorised chunk of (hole, column) pairs.
+COLUMN_CHUNK_FLOATS = 8_000_000
+#: Cells per axis of the first grid and the most (powers of two).
+COARSE, FINEST = 4, 256
+#: The grid is not refined once its (hole, column) pairs or its (hole, cell) registrations would pass these.
+MAX_COLUMNS, MAX_REGISTRATIONS = 6_000_000, 4_000_000
+#: A doubling is kept only if it divides registrations / cells (holes per cell) by more than this.
+MIN_GAIN = 1.6
+#: Refinement stops once the registrations are at most this many per cell.
+STOP_HOLES_PER_CELL = 64
 #: Rows of a hole used when testing whether a cell touches it.
 TEST_ROWS = 12
-_CHILDREN = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], np.int64)
 
 
 class SpannedPolytope(Polytope):
@@ -56,13 +74,23 @@ def _corners(hole: Polytope) -> FloatArray:
     return hole.points if isinstance(hole, SpannedPolytope) else hole.vertices
 
 
+def _ranges(start: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """Concatenation of ``arange(s, s + c)`` for every (s, c) pair."""
+    total = int(count.sum())
+    return np.repeat(start - np.cumsum(count) + count, count) + np.arange(total)
+
+
 class HoleIndex:
-    """Grid of the cells each hole touches, and the holes' halfspaces padded to ``(h, rows, 3)``.
+    """Grid of the cells each hole may touch, and the holes' halfspaces padded to ``(h, rows, 3)``.
 
     Arguments:
         holes: the convex holes.
         lo, hi: (3,) box of the convex part (a hole's box is clipped to it; a hole whose
             clipped box is empty can never remove a point of the space and is dropped).
+
+    Attributes:
+        shape: (3,) cells per axis of the grid chosen.
+        registrations: number of (cell, hole) registrations.
     """
 
     def __init__(self, holes: Sequence[Polytope], lo: FloatArray, hi: FloatArray):
@@ -90,92 +118,157 @@ class HoleIndex:
             A[which, row] = np.concatenate([holes[i].A for i in keep])
             b[which, row] = np.concatenate([holes[i].b for i in keep])
         self.A, self.b = A, b
-        # the cell test uses at most TEST_ROWS rows per hole, spread over its rows: any subset
-        # of a hole's halfspaces contains the hole, so the registrations stay a superset
-        pick = np.minimum((np.arange(min(rows, TEST_ROWS))[None, :] * np.maximum(nr, 1)[:, None]) //
-                          min(rows, TEST_ROWS), np.maximum(nr, 1)[:, None] - 1) if len(keep) else np.zeros((0, 1), int)
-        self.A_test = np.take_along_axis(A, pick[:, :, None], axis=1)
-        self.b_test = np.take_along_axis(b, pick, axis=1)
         self.mins, self.maxs = mins[keep], maxs[keep]
-        self.lo, self.hi, span = lo, hi, np.maximum(hi - lo, 1e-9)
-        limit = MAX_REGISTRATIONS_PER_HOLE * len(keep) + 100_000
-        # level 0: every cell of a coarse grid that the hole's box overlaps
-        shape = np.full(3, COARSE, np.int64)
-        c0, c1 = self._cells(self.mins, shape), self._cells(self.maxs, shape)
-        per = np.prod(c1 - c0 + 1, axis=1)
-        hole = np.repeat(np.arange(len(keep)), per)
-        local = np.arange(per.sum()) - np.repeat(np.cumsum(per) - per, per)
-        ext = np.repeat(c1 - c0 + 1, per, axis=0)
-        ijk = np.repeat(c0, per, axis=0) + np.stack([local % ext[:, 0], (local // ext[:, 0]) % ext[:, 1],
-                                                     local // (ext[:, 0] * ext[:, 1])], axis=1)
-        ijk, hole = self._touching(ijk, hole, shape)
-        # refine: a pair whose hole spans more than two cells on some axis is split into the
-        # child cells that still touch the hole; the others settle at this level
-        self.levels = []                     # (shape, sorted keys, holes by key)
-        while True:
-            size = (self.hi - self.lo) / shape
-            big = np.any(self.maxs[hole] - self.mins[hole] > 2 * size, axis=1)
-            if shape[0] >= FINEST or not big.any() or 8 * int(big.sum()) > 4 * limit:
-                big[:] = False                   # finest, nothing to split, or surely over the limit
-            else:
-                kids = (ijk[big][:, None, :] * 2 + _CHILDREN[None]).reshape(-1, 3)
-                kid_hole = np.repeat(hole[big], 8)
-                kids, kid_hole = self._touching(kids, kid_hole, shape * 2)
-                if len(kids) + (~big).sum() + self._registered() > limit:
-                    big[:] = False
-            self._settle(shape, ijk[~big], hole[~big])
-            if not big.any():
+        self.lo, self.hi = lo, hi
+        # the cell test uses at most TEST_ROWS rows per hole, spread over its rows
+        t = min(rows, TEST_ROWS)
+        pick = (np.minimum((np.arange(t)[None, :] * np.maximum(nr, 1)[:, None]) // t, np.maximum(nr, 1)[:, None] - 1)
+                if len(keep) else np.zeros((0, 1), int))
+        self._A_test = np.take_along_axis(A, pick[:, :, None], axis=1)
+        self._b_test = np.take_along_axis(b, pick, axis=1)
+        # the column axis: the one along which the holes' boxes are longest (relative to the box)
+        span = np.maximum(hi - lo, 1e-9)
+        self._axis = int(np.argmax(((self.maxs - self.mins) / span).sum(axis=0))) if len(keep) else 2
+        self.shape, (self._start, self._hole, self._k0, self._k1, self.registrations) = self._choose_grid()
+
+    # ------------------------------------------------------------------ building
+    def _choose_grid(self):
+        n = COARSE
+        c0, c1 = self._box_cells(n)
+        u, v = self._uv
+        ncol = (c1[:, u] - c0[:, u] + 1) * (c1[:, v] - c0[:, v] + 1)
+        hole = np.repeat(np.arange(len(ncol)), ncol)
+        local = _ranges(np.zeros(len(ncol), np.int64), ncol)
+        nu = np.repeat(c1[:, u] - c0[:, u] + 1, ncol)
+        cols = (hole, np.repeat(c0[:, u], ncol) + local % nu, np.repeat(c0[:, v], ncol) + local // nu)
+        best = (n, self._intervals(n, *cols))
+        while 2 * n <= FINEST and len(best[1][0]):
+            kids = self._children(2 * n, *best[1][:3])
+            if len(kids[0]) > MAX_COLUMNS:
                 break
-            ijk, hole, shape = kids, kid_hole, shape * 2
-        self.registrations = self._registered()
+            iv = self._intervals(2 * n, *kids)
+            r_now, r_next = best[1][-1].sum(), iv[-1].sum()
+            if r_next > MAX_REGISTRATIONS or r_next * MIN_GAIN > 8 * r_now:
+                break
+            n, best = 2 * n, (2 * n, iv)
+            if r_next <= STOP_HOLES_PER_CELL * n ** 3:    # few holes per cell already
+                break
+        n, (hole, ci, cj, k0, cnt) = best
+        # the registrations stay intervals: per cell column (CSR), the holes and their k ranges
+        col = ci * n + cj
+        order = np.argsort(col.astype(np.uint16) if n * n <= 1 << 16 else col, kind="stable")
+        start = np.concatenate([[0], np.cumsum(np.bincount(col, minlength=n * n))])
+        return np.full(3, n, np.int64), (start, hole[order], k0[order], (k0 + cnt)[order], int(cnt.sum()))
 
-    def _registered(self) -> int:
-        return int(sum(len(k) for _, k, _ in self.levels))
+    @property
+    def _uv(self) -> tuple[int, int]:
+        u, v = [a for a in range(3) if a != self._axis]
+        return u, v
 
-    def _settle(self, shape, ijk, hole) -> None:
-        if len(ijk):
-            key = self._key(ijk, shape)
-            order = np.argsort(key)
-            self.levels.append((shape, key[order], hole[order]))
+    def _box_cells(self, n: int):
+        shape = np.full(3, n, np.int64)
+        return self._cells(self.mins, shape), self._cells(self.maxs, shape)
 
-    def _touching(self, ijk: np.ndarray, hole: np.ndarray, shape: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The (cell, hole) pairs whose cell meets the hole's box and, for a hole more than
-        two cells long on some axis, is not entirely outside one of its halfspaces (a cell
-        box is outside ``a . x <= b`` when ``a . centre - |a| . half > b``)."""
-        size = (self.hi - self.lo) / shape
-        c = self.lo + (ijk + 0.5) * size
-        keep = np.all((c + size / 2 >= self.mins[hole]) & (c - size / 2 <= self.maxs[hole]), axis=1)
-        big = np.flatnonzero(keep & np.any(self.maxs[hole] - self.mins[hole] > 2 * size, axis=1))
-        for s in range(0, len(big), PAIR_CHUNK):
-            k = big[s:s + PAIR_CHUNK]
-            A = self.A_test[hole[k]]
-            reach = np.einsum("krc,kc->kr", A, c[k]) - np.abs(A) @ (size / 2)
-            keep[k] = np.all(reach <= self.b_test[hole[k]] + 1e-9, axis=1)
-        return ijk[keep], hole[keep]
+    def _children(self, n: int, hole: np.ndarray, ci: np.ndarray, cj: np.ndarray):
+        """The columns at ``n`` cells per axis inside the given columns of the grid at ``n / 2``
+        that meet their hole's box (a column no cell of which is registered at ``n / 2`` has no
+        registered child: a child cell lies in its parent)."""
+        c0, c1 = self._box_cells(n)
+        u, v = self._uv
+        hole = np.repeat(hole, 4)
+        ci = (2 * ci[:, None] + np.array([0, 0, 1, 1])).ravel()
+        cj = (2 * cj[:, None] + np.array([0, 1, 0, 1])).ravel()
+        ok = ((ci >= np.ascontiguousarray(c0[:, u])[hole]) & (ci <= np.ascontiguousarray(c1[:, u])[hole]) &
+              (cj >= np.ascontiguousarray(c0[:, v])[hole]) & (cj <= np.ascontiguousarray(c1[:, v])[hole]))
+        return hole[ok], ci[ok], cj[ok]
+
+    def _intervals(self, n: int, hole: np.ndarray, ci: np.ndarray, cj: np.ndarray):
+        """For (hole, column) pairs of the grid with ``n`` cells per axis: the non-empty ones,
+        as (hole, column's two cell indices, first registered cell along the column axis,
+        count). For row ``a . x <= b`` the cell ``(i, j, k)`` is outside when
+        ``a . c - |a| . h > b``, c the cell centre, h the half size: linear in k, so each
+        row bounds k from above (``a_k > 0``), from below (``a_k < 0``) or keeps or drops the
+        whole column (``a_k = 0``)."""
+        c0, c1 = self._box_cells(n)
+        kmin, kmax = np.ascontiguousarray(c0[:, self._axis]), np.ascontiguousarray(c1[:, self._axis])
+        C, P, flat = self._row_groups(n)
+        out, chunk = [], max(1024, COLUMN_CHUNK_FLOATS // C[0].size) if len(C) else 1
+        for s in range(0, len(hole), chunk):
+            h, i, j = hole[s:s + chunk], ci[s:s + chunk], cj[s:s + chunk]
+            G = C[h]                                            # (cols, 4, rows): rhs0, c_u, c_v, 1 / slope
+            rhs = G[:, 0] - G[:, 1] * i[:, None] - G[:, 2] * j[:, None]
+            q = rhs * G[:, 3]
+            k_hi = np.minimum(kmax[h], np.floor(q[:, :P].min(axis=1)))
+            k_lo = np.maximum(kmin[h], np.ceil(q[:, P:].max(axis=1)))
+            cnt = np.maximum(k_hi - k_lo + 1, 0)
+            if flat is not None:
+                cnt[np.any((rhs < 0) & flat[h], axis=1)] = 0
+            nz = cnt > 0
+            out.append((h[nz], i[nz], j[nz], k_lo[nz].astype(np.int64), cnt[nz].astype(np.int64)))
+        if not out:
+            z = np.zeros(0, np.int64)
+            return z, z, z, z, z
+        return tuple(np.concatenate(x) for x in zip(*out))
+
+    def _row_groups(self, n: int):
+        """Per hole, its test rows as ``(4, rows)`` coefficients (rhs at cell (0, 0, k),
+        its slopes in the two column indices, 1 / slope along the column axis), rows bounding
+        k from above first (``P`` of them, padded with rows that bound nothing), then the
+        others, and a mask of the rows that do not depend on k (or None if there are none)."""
+        ax = self._axis
+        u, v = self._uv
+        size = (self.hi - self.lo) / n
+        half = size / 2
+        A, bt = self._A_test, self._b_test
+        big = 1e300
+        finite = np.isfinite(bt)
+        tol = 1e-9 * (1.0 + np.abs(bt[finite]).max()) if finite.any() else 1e-9
+        bt = np.where(finite, bt, big)              # padding rows (A = 0) keep every cell
+        rhs0 = bt - A @ (self.lo + half) + np.abs(A) @ half + tol
+        slope = A[:, :, ax] * size[ax]
+        up, flat = slope > 0, slope == 0
+        P = max(1, int(up.sum(axis=1).max()) if len(up) else 1)
+        Q = max(1, int((~up).sum(axis=1).max()) if len(up) else 1)
+        h, r = len(A), A.shape[1]
+        C = np.zeros((h, 4, P + Q))
+        C[:, 0, :P], C[:, 3, :P] = big, 1.0             # neutral upper bounds: k <= big
+        C[:, 0, P:], C[:, 3, P:] = big, -1.0            # neutral lower bounds: k >= -big
+        # the rank of each row in its group
+        rank_up = np.cumsum(up, axis=1) - 1
+        rank_dn = P + np.cumsum(~up, axis=1) - 1
+        col = np.where(up, rank_up, rank_dn)
+        hh = np.repeat(np.arange(h), r).reshape(h, r)
+        with np.errstate(divide="ignore"):
+            inv = np.where(flat, 0.0, 1.0 / np.where(flat, 1.0, slope))
+        C[hh, 0, col], C[hh, 1, col], C[hh, 2, col], C[hh, 3, col] = (
+            rhs0, A[:, :, u] * size[u], A[:, :, v] * size[v], inv)
+        fmask = None
+        if flat.any():
+            fmask = np.zeros((h, P + Q), bool)
+            fmask[hh, col] = flat
+        return C, P, fmask
 
     def _cells(self, x: FloatArray, shape: np.ndarray) -> np.ndarray:
         span = np.maximum(self.hi - self.lo, 1e-9)
         return np.clip(np.floor((x - self.lo) / span * shape).astype(np.int64), 0, shape - 1)
 
-    @staticmethod
-    def _key(ijk: np.ndarray, shape: np.ndarray) -> np.ndarray:
-        return (ijk[:, 0] * shape[1] + ijk[:, 1]) * shape[2] + ijk[:, 2]
-
+    # ------------------------------------------------------------------ queries
     def pairs(self, points: FloatArray) -> tuple[np.ndarray, np.ndarray]:
         """(point index, hole row) of every hole whose box contains the point and that is
-        registered in the point's cell (one lookup per refinement level)."""
+        registered in the point's cell."""
         p = np.atleast_2d(np.asarray(points, float))
-        out_i, out_j = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
-        for shape, keys, holes in self.levels:
-            key = self._key(self._cells(p, shape), shape)
-            start = np.searchsorted(keys, key, "left")
-            count = np.searchsorted(keys, key, "right") - start
-            pi = np.repeat(np.arange(len(p)), count)
-            hj = holes[np.repeat(start, count) + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)]
-            inbox = np.all((p[pi] >= self.mins[hj]) & (p[pi] <= self.maxs[hj]), axis=1)
-            out_i.append(pi[inbox])
-            out_j.append(hj[inbox])
-        return np.concatenate(out_i), np.concatenate(out_j)
+        ijk = self._cells(p, self.shape)
+        u, v = self._uv
+        col = ijk[:, u] * self.shape[0] + ijk[:, v]
+        start = self._start[col]
+        count = self._start[col + 1] - start
+        pi = np.repeat(np.arange(len(p)), count)
+        e = _ranges(start, count)
+        k = ijk[pi, self._axis]
+        on = (k >= self._k0[e]) & (k < self._k1[e])
+        pi, hj = pi[on], self._hole[e[on]]
+        inbox = np.all((p[pi] >= self.mins[hj]) & (p[pi] <= self.maxs[hj]), axis=1)
+        return pi[inbox], hj[inbox]
 
     def inside_any(self, points: FloatArray, shrink: float = 0.0) -> BoolArray:
         """True where a point lies in some hole, each closed hole shrunk by ``shrink`` >= 0 mm

@@ -99,6 +99,32 @@ def test_hole_index_equals_the_plain_loop():
     assert np.array_equal(space.contains(P), box & ~loop)
 
 
+def _slanted_sheets(n, seed):
+    """Thin wedges from random apexes through small far triangles: long slanted shadows
+    that cross the whole box (the case a box index cannot separate)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for apex in rng.uniform(-20, 120, (n, 3)):
+        tri = rng.uniform(0, 100, 3) + rng.normal(size=(3, 3)) * 6.0
+        far = apex + 3.0 * (tri - apex)
+        out.append(Polytope.from_points(np.vstack([tri, far])))
+    return out
+
+
+def test_hole_index_on_long_slanted_sheets_equals_the_plain_loop():
+    holes = _slanted_sheets(400, 4) + [Polytope.box([10, -50, -50], [12, 200, 200])]   # axis-aligned rows
+    idx = HoleIndex(holes, np.zeros(3), np.full(3, 100.0))
+    c0, c1 = (np.clip(np.floor(x / 100 * idx.shape), 0, idx.shape - 1) for x in (idx.mins, idx.maxs))
+    assert idx.registrations < 0.5 * np.prod(c1 - c0 + 1, axis=1).sum()   # fewer cells than the boxes span
+    P = np.random.default_rng(5).uniform(0, 100, (20_000, 3))
+    P[:2000] = np.round(P[:2000] / 100 * idx.shape[0]) * 100 / idx.shape[0]         # on cell boundaries
+    loop = np.zeros(len(P), bool)
+    for h in holes:
+        loop |= h.contains(P)
+    assert 0.05 < loop.mean() < 0.95
+    assert np.array_equal(idx.inside_any(P), loop)
+
+
 def test_monte_carlo_volume_and_its_standard_error():
     holes = _random_holes(200, 3)
     conv = Polytope.box([0, 0, 0], [100, 100, 100])
