@@ -257,13 +257,15 @@ def integrate(sensor: Sensor, features: Sequence[Feature], rotations: ArrayLike,
     return result
 
 
-def _has_sample(space: CSpace, n: int = 4096) -> bool:
+def _has_sample(space: CSpace, n: int = 4096, first: int = 256) -> bool:
     """Cheap non-emptiness witness for a space with holes or regions: one of ``n`` seeded
     candidates from the convex part is inside (a fixed seed keeps the result deterministic).
-    The candidates are tested against the convex part's facets only (sampling computed them):
-    a certified range's convex part has 10^4 rows, most of them redundant."""
+    The first ``first`` candidates are tested before the others (a space that is not almost
+    empty answers there). Membership goes through the space itself, so the convex part's
+    facets (a certified range's convex part has 10^4 rows, most of them redundant) and the
+    hole index it builds are kept for later sampling."""
     cand = space.convex.sample(n, np.random.default_rng(0))
-    return bool(replace(space, convex=space.convex.reduced()).contains(cand).any())
+    return bool(space.contains(cand[:first]).any() or space.contains(cand[first:]).any())
 
 
 def _incidence_note(sensor: Sensor, devs: Sequence[str]) -> str:

@@ -116,3 +116,32 @@ def test_range_argument_errors(sensor, f1, bodies):
         occlusion_holes(space, sensor, f1, bodies, orientations=RangeGrid(BOX, STEP, f1.rotation), sweep_tolerance=0)
     with pytest.raises(ValueError, match="not the grid"):
         integrate(sensor, [f1], R[::-1], bodies=bodies, certify=(BOX, STEP))
+
+
+def test_swept_triangle_shadow_is_the_hull_of_its_shifted_corners():
+    """The swept triangle shadow written down from its Minkowski-sum facet directions equals
+    the qhull hull of the shadow's corners shifted by the offsets' principal box (eps 0) and
+    contains it grown by eps (eps > 0), also for a flat set of offsets."""
+    from cspace_gym.polytope import Polytope
+    from cspace_gym.spaces.triangle_shadows import _cover_corners, _swept_box_holes, shadow_rows
+
+    rng = np.random.default_rng(3)
+    for trial in range(12):
+        g = rng.normal(size=3) * 10
+        T3 = g + np.array([0, 0, 50.0]) + rng.normal(size=(1, 3, 3)) * 10
+        n = np.cross(T3[0, 1] - T3[0, 0], T3[0, 2] - T3[0, 0])
+        n *= np.sign(n @ (g - T3[0, 0])) / np.linalg.norm(n)
+        A, _ = shadow_rows(g, T3, n[None], np.array([3.0]))
+        corners = np.concatenate([T3, g + 3.0 * (T3 - g)], axis=1)
+        off = rng.normal(size=(20, 3)) * rng.uniform(0.1, 20, 3)
+        off[:, 2] *= trial % 2                                     # every other set flat
+        hull = Polytope.from_points((corners[0][:, None, :] - _cover_corners(off)[None]).reshape(-1, 3))
+        V = hull.vertices
+        X = rng.uniform(V.min(axis=0) - 3, V.max(axis=0) + 3, (20_000, 3))
+        d = hull.slack(X)
+        exact = _swept_box_holes(g, T3, corners, A, off, 0.0)[0]
+        far = np.abs(d) > 1e-7
+        assert np.array_equal(exact.contains(X)[far], (d >= 0)[far])
+        grown = _swept_box_holes(g, T3, corners, A, off, 0.5)[0]
+        assert grown.contains(X[d >= 0]).all()
+        assert not grown.contains(X[d < -0.5 - 1e-6]).any()        # every facet of the hull is a row, moved by eps

@@ -175,6 +175,40 @@ def _cover_corners(points: FloatArray) -> FloatArray:
     return m + corners @ Vt
 
 
+def _principal_box(points: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The bounding box of ``points`` in their principal axes: (centre (3,), axes (3, 3) as
+    rows, half-widths (3,)); its corners are :func:`_cover_corners`."""
+    m = points.mean(axis=0)
+    _, _, Vt = np.linalg.svd(points - m, full_matrices=False)
+    local = (points - m) @ Vt.T
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    return m + ((lo + hi) / 2) @ Vt, Vt, (hi - lo) / 2
+
+
+def _swept_box_holes(g: FloatArray, T3: FloatArray, corners: FloatArray, A: FloatArray, off: FloatArray,
+                     eps: float) -> list[SpannedPolytope]:
+    """``S - (B + ball(eps))`` for every truncated triangle shadow S (triangles ``T3`` (t, 3, 3),
+    corners (t, 6, 3), facet normals ``A`` (t, 5, 3)) and B the principal box of the offsets
+    ``off``, without a hull per shadow: a facet of the Minkowski sum ``S + (-B)`` is normal to
+    a facet of S, a facet of B, or an edge of S and an edge of B (S's edges run along the
+    triangle's 3 edges, parallel on both caps, and the 3 lines from g through its corners; B's
+    along its 3 axes), so its rows are those 5 + 6 + 2 x 18 directions with the exact support
+    ``h_S(n) + h_-B(n)``, and the eps ball moves each unit row by eps (the same set as the
+    qhull hull of the shifted corners, a superset of the swept shadow)."""
+    c, axes, half = _principal_box(off)
+    t = len(T3)
+    edges = np.concatenate([np.roll(T3, -1, axis=1) - T3, T3 - g], axis=1)          # (t, 6, 3)
+    cross = np.cross(edges[:, :, None, :], axes[None, None, :, :]).reshape(t, 18, 3)
+    N = np.concatenate([A, np.broadcast_to(np.vstack([axes, -axes]), (t, 6, 3)), cross, -cross], axis=1)
+    nrm = np.linalg.norm(N, axis=2)
+    zero = nrm < 1e-12                                   # an edge along a box axis: no facet
+    N = np.where(zero[:, :, None], A[:, :1], N / np.where(zero, 1.0, nrm)[:, :, None])
+    h = np.max(np.einsum("tnc,tvc->tnv", N, corners), axis=2) - N @ c + np.abs(N @ axes.T) @ half + eps
+    ext = _cover_corners(off)
+    pts = (corners[:, :, None, :] - ext[None, None]).reshape(t, -1, 3)
+    return [SpannedPolytope(N[k], h[k], np.vstack([pts[k] - eps, pts[k] + eps]), normalize=False) for k in range(t)]
+
+
 def triangle_holes(g: FloatArray, triangles: TriangleSet, offsets: Sequence[tuple[FloatArray, float]],
                    centre: FloatArray, radius: float, region: FloatArray) -> list[SpannedPolytope]:
     """Exact shadow holes of one surface point ``g`` and one body's triangles, in
@@ -203,9 +237,11 @@ def triangle_holes(g: FloatArray, triangles: TriangleSet, offsets: Sequence[tupl
         if len(off) == 1 and eps == 0.0:                 # a translated shadow: exact
             holes += [SpannedPolytope(A[k], b[k], corners[k] - off[0], normalize=False) for k in range(len(idx))]
             continue
-        ext = _cover_corners(off)                        # a box around the cover: at most 8 points
+        if len(off) > 8:                                 # swept over the cover's principal box, grown by eps
+            holes += _swept_box_holes(g, T3, corners, A, off, eps)
+            continue
         for k in range(len(idx)):                        # swept: hull of the shifted corners, grown by eps
-            H = Polytope.from_points((corners[k][:, None, :] - ext[None]).reshape(-1, 3))
+            H = Polytope.from_points((corners[k][:, None, :] - off[None]).reshape(-1, 3))
             V = H.vertices
             holes.append(SpannedPolytope(H.A, H.b + eps, np.vstack([V - eps, V + eps]), normalize=False))
     return holes
