@@ -51,6 +51,7 @@ import numpy as np
 from ..bodies import Body, ray_backend
 from ..check import device_poses
 from ..cspace import CSpace
+from ..hole_index import SpannedPolytope
 from ..feature import Feature
 from ..orientation import RangeGrid
 from ..polytope import Polytope
@@ -92,6 +93,12 @@ def shadow_polytope(g: ArrayLike, vertices: ArrayLike, reach: float) -> Polytope
     g = np.asarray(g, float)
     Q = np.asarray(vertices, float).reshape(-1, 3)
     return hull_or_thickened(np.vstack([Q, g + reach * (Q - g)]))
+
+
+def _spanned(hull: Polytope, t: FloatArray) -> SpannedPolytope:
+    """A qhull-built polytope translated by ``t``, keeping its vertices (so the hole index
+    gets its box without a Chebyshev LP and another qhull call per hole)."""
+    return SpannedPolytope(hull.A, hull.b, hull.vertices, normalize=False).translate(t)
 
 
 def _ball(poly: Polytope) -> tuple[FloatArray, float]:
@@ -237,10 +244,12 @@ def _exact_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, in
                         skipped += 1
                         continue
                     if len(off) == 1 and eps == 0.0:
-                        holes.append(S.translate(-off[0]))
+                        holes.append(_spanned(S, -off[0]))
                     else:                           # S - (hull(off) + ball(eps)): swept over the range
                         H = Polytope.from_points((S.vertices[:, None, :] - off[None]).reshape(-1, 3))
-                        holes.append(Polytope(H.A, H.b + eps * np.linalg.norm(H.A, axis=1), normalize=False))
+                        V = H.vertices
+                        holes.append(SpannedPolytope(H.A, H.b + eps * np.linalg.norm(H.A, axis=1),
+                                                     np.vstack([V - eps, V + eps]), normalize=False))
                         swept += 1
     info.update(shadows=len(holes), skipped=skipped, clipped=clipped, swept=swept)
     return holes
@@ -290,7 +299,7 @@ def _paper_holes(space, sensor, features, bodies, devices, ray_step_deg, tol, in
             if pts:
                 H = hull_or_thickened(np.vstack(pts))                  # step 5
                 if H is not None:
-                    holes.append(H.translate(-off))
+                    holes.append(_spanned(H, -off))
     info.update(rays=rays, hits=hits, hulls=len(holes), ray_backend=sorted(backends))
     if backends - {EMBREE}:
         import warnings
