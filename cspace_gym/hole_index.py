@@ -40,6 +40,8 @@ from .types import BoolArray, FloatArray
 
 #: (point, hole) pairs tested per vectorised chunk (bounds the memory: pairs x rows x 3 floats).
 PAIR_CHUNK = 100_000
+#: A hole paired with at least this many points is tested as one (points x rows) product.
+LOOP_MIN_PAIRS = 32
 #: Floats of row coefficients gathered per vectorised chunk of (hole, column) pairs.
 COLUMN_CHUNK_FLOATS = 8_000_000
 #: Cells per axis of the first grid and the most (powers of two).
@@ -118,6 +120,7 @@ class HoleIndex:
             A[which, row] = np.concatenate([holes[i].A for i in keep])
             b[which, row] = np.concatenate([holes[i].b for i in keep])
         self.A, self.b = A, b
+        self._rows = nr
         self.mins, self.maxs = mins[keep], maxs[keep]
         self.lo, self.hi = lo, hi
         # the cell test uses at most TEST_ROWS rows per hole, spread over its rows
@@ -278,8 +281,25 @@ class HoleIndex:
         p = np.atleast_2d(np.asarray(points, float))
         out = np.zeros(len(p), bool)
         pi, hj = self.pairs(p)
+        if not len(pi):
+            return out
+        # pairs grouped by hole: a hole with many points is one (points x rows) product, the
+        # other pairs are gathered in chunks sorted by row count, so each chunk multiplies
+        # only the rows its holes have (a few holes with 100+ facets pad no other test)
+        order = np.lexsort((hj, self._rows[hj]))
+        pi, hj = pi[order], hj[order]
+        cut = np.concatenate([[0], np.flatnonzero(np.diff(hj)) + 1, [len(hj)]])
+        many = np.diff(cut) >= LOOP_MIN_PAIRS
+        for s, e in zip(cut[:-1][many], cut[1:][many]):
+            h, i = hj[s], pi[s:e]
+            r = int(self._rows[h])
+            slack = np.min(self.b[h, :r] - p[i] @ self.A[h, :r].T, axis=1)
+            out[i[slack >= shrink]] = True
+        rest = np.repeat(~many, np.diff(cut))
+        pi, hj = pi[rest], hj[rest]
         for s in range(0, len(pi), PAIR_CHUNK):
             i, j = pi[s:s + PAIR_CHUNK], hj[s:s + PAIR_CHUNK]
-            slack = np.min(self.b[j] - np.einsum("krc,kc->kr", self.A[j], p[i]), axis=1)
+            r = int(self._rows[j[-1]])
+            slack = np.min(self.b[j, :r] - np.einsum("krc,kc->kr", self.A[j, :r], p[i]), axis=1)
             out[i[slack >= shrink]] = True
         return out
