@@ -23,7 +23,7 @@ import numpy as np
 
 from cspace_gym.integrate import integrate_scene
 from cspace_gym.scene import load_scene
-from timing import median_time, reference_workload  # noqa: E402
+from timing import median_cpu_time, median_time, reference_workload  # noqa: E402
 
 
 
@@ -46,11 +46,12 @@ def machined(ref: float) -> dict:
     t = time.perf_counter()
     scene = load_scene("machined")
     t_load = time.perf_counter() - t
-    rows, total, t_sample = [], 0.0, 0.0
+    rows, total, t_sample, cpu = [], 0.0, 0.0, 0.0
     for f in scene.features:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         res = integrate_scene(scene, [f.name], volumes=False)
         dt = time.perf_counter() - t
+        cpu += time.process_time() - c
         total += dt
         c6 = next((s.seconds for s in res.steps if s.constraint == "C6"), 0.0)
         holes = 0 if res.is_empty else len(res.space().holes)
@@ -69,10 +70,11 @@ def machined(ref: float) -> dict:
         print(f"{name:12s} {dt:11.3f} {c6:7.3f} {holes:6d} {ts:13.3f}  {emp or '-'}")
     rss = peak_rss_gb()
     print(f"machined: integration of all {len(rows)} features {total:.2f} s = {total / ref:.1f}x reference "
-          f"(target {TARGET_MACHINED_S:.0f} s: {'met' if total <= TARGET_MACHINED_S else 'MISSED'} in this run); "
+          f"(target {TARGET_MACHINED_S:.0f} s: {'met' if total <= TARGET_MACHINED_S else 'MISSED'} in this run; "
+          f"CPU time of this process {cpu:.2f} s); "
           f"sampling 1000 poses of each: {t_sample:.2f} s in total; peak RSS {rss:.2f} GB "
           f"(target {TARGET_RSS_GB:.0f} GB: {'met' if rss <= TARGET_RSS_GB else 'MISSED'})")
-    return {"load_s": t_load, "total_s": total, "sample_s": t_sample, "rss_gb": rss, "rows": rows}
+    return {"load_s": t_load, "total_s": total, "cpu_s": cpu, "sample_s": t_sample, "rss_gb": rss, "rows": rows}
 
 
 def main(argv=None):
@@ -83,7 +85,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     ref = median_time(reference_workload, 5)
     if args.machined_only:
-        print(f"reference workload: {ref * 1e3:.1f} ms")
+        print(f"reference workload: {ref * 1e3:.1f} ms (CPU time {median_cpu_time(reference_workload, 5) * 1e3:.1f} ms)")
         return machined(ref)
     academic, comet = load_scene("academic"), load_scene("comet")
     rows = [

@@ -26,7 +26,7 @@ from cspace_gym.bodies import icosahedron_mesh, make_body
 from cspace_gym.spaces import c3_space
 from cspace_gym.spaces.occlusion import c6_space, line_of_sight_clear, occlusion_holes
 from cspace_gym.transforms import pose
-from timing import median_time, reference_workload  # noqa: E402
+from timing import median_cpu_time, median_time, reference_workload  # noqa: E402
 
 PAPER_C6_S = 1.32
 TARGET_S = 0.050
@@ -41,7 +41,7 @@ def many_holes() -> dict:
     from cspace_gym.scene import load_scene
 
     ref = median_time(reference_workload, 5)
-    print(f"reference workload: {ref * 1e3:.1f} ms")
+    print(f"reference workload: {ref * 1e3:.1f} ms (CPU time {median_cpu_time(reference_workload, 5) * 1e3:.1f} ms)")
     scene = load_scene("machined")
     f = scene.feature("p4_floor")
     box = OrientationRange(np.array([-5.0, 20.0, -5.0]), np.array([5.0, 30.0, 5.0]))
@@ -51,12 +51,13 @@ def many_holes() -> dict:
     t_int = time.perf_counter() - t
     space = res.space()
     fresh = type(space)(space.convex, space.rotations, space.frame, space.label, space.holes, space.regions)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     fresh.sample(1, np.random.default_rng(0))          # builds the index once
     t_index = time.perf_counter() - t
     t = time.perf_counter()
     fresh.sample_poses(1000, np.random.default_rng(1))
     t_sample = time.perf_counter() - t
+    cpu = time.process_time() - c
     P = space.convex.sample(2000, np.random.default_rng(2))
     t = time.perf_counter()
     a = fresh.contains(P)
@@ -86,7 +87,7 @@ def many_holes() -> dict:
           f"(target 1 s with the build: {'met' if t_small_index + t_small <= 1.0 else 'MISSED'})")
     print(f"many holes: {n} holes (integration {t_int:.1f} s); index build {t_index:.2f} s; sampling 1000 poses "
           f"{t_sample:.3f} s (+ build {t_index + t_sample:.2f} s = {(t_index + t_sample) / ref:.1f}x reference; target 1 s: "
-          f"{'met' if t_index + t_sample <= 1.0 else 'MISSED'}); contains on 2000 points: index {t_idx * 1e3:.1f} ms, "
+          f"{'met' if t_index + t_sample <= 1.0 else 'MISSED'}; CPU time of both {cpu:.2f} s); contains on 2000 points: index {t_idx * 1e3:.1f} ms, "
           f"plain loop {t_loop * 1e3:.0f} ms ({t_loop / max(t_idx, 1e-9):.0f}x)")
     return {"reference_s": ref, "holes": n, "index_s": t_index, "sample_s": t_sample, "contains_index_s": t_idx, "loop_s": t_loop}
 

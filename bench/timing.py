@@ -24,3 +24,14 @@ def reference_workload() -> None:
     for _ in range(100):
         a = a @ a
         a /= np.abs(a).max()
+
+
+def median_cpu_time(fn, repeat: int) -> float:
+    """Median CPU time of this process (all its threads) over ``repeat`` calls of ``fn()``, in
+    seconds: less sensitive than wall time to other jobs on a shared machine."""
+    times = []
+    for _ in range(repeat):
+        t = time.process_time()
+        fn()
+        times.append(time.process_time() - t)
+    return float(np.median(times))
