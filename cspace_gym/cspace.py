@@ -8,7 +8,7 @@ manifold3d is only used where a mesh is needed (export, and the volume of a spac
 holes).
 
 Many holes. Membership and sampling test each point only against the holes registered in
-its cell of an octree-refined grid (:mod:`cspace_gym.hole_index`) once there are more than
+its cell of a grid refined along the holes (:mod:`cspace_gym.hole_index`) once there are more than
 :data:`INDEX_MIN_HOLES`. The volume is exact (qhull, or a manifold3d Boolean) up to
 ``budget.exact_volume_max_holes`` holes and a seeded Monte Carlo estimate with its standard
 error above (:meth:`CSpace.volume_estimate`); a mesh (export) is refused above
