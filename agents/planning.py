@@ -48,11 +48,11 @@ class GreedyCSpaceAgent(Agent):
 
     def _enumerate(self, u) -> list:
         from cspace_gym.planning import FeasibilityOracle, maximal_feasible_sets
-        from envs.plan_command import cell_ik
+        from envs.plan_command import CollisionFreeIK
 
         sc = u.scene
         oracle = FeasibilityOracle(sc.sensor, list(u.task.features), u.action_map.rotations,
-                                   [sc.object_body, *sc.occluders], sc.robot, cell_ik(sc.robot), self.rng)
+                                   [sc.object_body, *sc.occluders], sc.robot, CollisionFreeIK(sc, cell=u.cell), self.rng)
         sets, _ = maximal_feasible_sets(oracle, max_tests=self.max_tests)
         out = []
         for s in sets:

@@ -1,8 +1,10 @@
 """``cspace-gym plan``: the fewest viewpoints of a scene (:mod:`cspace_gym.planning`), with the
-cell's analytic OPW IK (:mod:`envs.fanuc`) as the reachability test of every witness pose.
+cell's analytic OPW IK (:mod:`envs.fanuc`) and its collision test (:class:`envs.cell.Cell`) as
+the reachability test of every witness pose.
 
-This module lives in ``envs`` because the IK does: the planner itself imports no robot solver
-and takes the IK as a callable (:func:`cell_ik`). Output: the plan JSON (``--json``; keys are a contract: added, never renamed) and,
+This module lives in ``envs`` because the IK and the simulated cell do: the planner itself
+imports no robot solver and no simulator and takes reachability as a callable
+(:class:`CollisionFreeIK`; :func:`cell_ik` is the kinematic-only one). Output: the plan JSON (``--json``; keys are a contract: added, never renamed) and,
 with ``--out``, ``plan.glb`` (the part, the occluders and one frustum per viewpoint and device
 in the viewpoint's colour), ``plan.png`` and ``plan.txt`` (the plan table).
 """
@@ -11,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -21,28 +24,91 @@ from . import fanuc
 HOME_DEG = np.zeros(6)
 
 
-def cell_ik(robot, home_deg=HOME_DEG):
-    """``ik(poses) -> joints`` for :func:`cspace_gym.planning.plan_viewpoints`: the tool0 target
-    ``base^-1 T mount^-1`` of each reference-device pose, solved by the batch OPW IK within the
-    joint limits; per pose the branch of smallest largest-joint excursion from ``home_deg``
-    (NaN row when no branch is valid). Collisions are not checked (no simulator here)."""
+def _check_robot(robot) -> None:
     if robot is None:
         raise ValueError("plan: the scene has no robot; reachability needs one (robot: section)")
     if robot.model != "fanuc_m20ia":
         raise ValueError(f"plan: analytic IK exists for fanuc_m20ia only, got robot model {robot.model!r}")
-    base_inv, mount_inv = np.linalg.inv(robot.base), np.linalg.inv(robot.mount)
+
+
+def _branches(robot, poses, home):
+    """Batch OPW IK of reference-device ``poses`` (n, 4, 4): the (n, b, 6) branches (deg), their
+    validity (n, b) and per pose the branch order by largest-joint excursion from ``home``."""
+    T = np.linalg.inv(robot.base) @ np.asarray(poses, float).reshape(-1, 4, 4) @ np.linalg.inv(robot.mount)
+    q, ok = fanuc.inverse_kinematics_batch(T, q_current_deg=home)
+    cost = np.where(ok, np.max(np.abs(np.nan_to_num(q) - home), axis=-1), np.inf)
+    return q, ok, np.argsort(cost, axis=1, kind="stable")
+
+
+def cell_ik(robot, home_deg=HOME_DEG):
+    """Kinematic-only ``ik(poses) -> joints``: the tool0 target ``base^-1 T mount^-1`` of each
+    reference-device pose, solved by the batch OPW IK within the joint limits; per pose the
+    branch of smallest largest-joint excursion from ``home_deg`` (NaN row when no branch is
+    valid). Collisions are NOT checked: the plan command uses :class:`CollisionFreeIK`."""
+    _check_robot(robot)
     home = np.asarray(home_deg, float)
 
     def ik(poses):
-        T = base_inv @ np.asarray(poses, float).reshape(-1, 4, 4) @ mount_inv
-        q, ok = fanuc.inverse_kinematics_batch(T, q_current_deg=home)
-        cost = np.where(ok, np.max(np.abs(np.nan_to_num(q) - home), axis=-1), np.inf)
-        k = np.argmin(cost, axis=1)
-        out = q[np.arange(len(T)), k]
-        out[~np.isfinite(cost[np.arange(len(T)), k])] = np.nan
+        q, ok, order = _branches(robot, poses, home)
+        k = order[:, 0]
+        out = q[np.arange(len(q)), k]
+        out[~ok[np.arange(len(q)), k]] = np.nan
         return out
 
     return ik
+
+
+class CollisionFreeIK:
+    """``ik(poses) -> joints`` for :func:`cspace_gym.planning.plan_viewpoints` that models the
+    robot in its cell: per reference-device pose, the IK branches within the joint limits
+    (:func:`cell_ik`'s batch OPW IK) in order of largest-joint excursion from ``home_deg``, and
+    the first one at which the robot is free of self-collision and of every cell body (part,
+    occluders, feature patches, floor; the sensor housings too), placed and tested by
+    :meth:`envs.cell.Cell.place_first_collision_free`, the rule the env's step applies. NaN row:
+    no valid branch is collision-free.
+
+    ``cell``: a :class:`envs.cell.Cell` of ``scene`` to use (its placement is restored after
+    each call); default: one is built and owned (:meth:`close`). ``poses`` and ``seconds``
+    count the poses tested and the time spent."""
+
+    def __init__(self, scene, home_deg=HOME_DEG, cell=None):
+        from .cell import Cell
+
+        _check_robot(scene.robot)
+        self.robot, self.home = scene.robot, np.asarray(home_deg, float).reshape(6)
+        self._own = cell is None
+        self.cell = Cell(scene) if cell is None else cell
+        self.poses, self.seconds = 0, 0.0
+
+    def __call__(self, poses) -> np.ndarray:
+        t = time.perf_counter()
+        q, ok, order = _branches(self.robot, poses, self.home)
+        out = np.full((len(q), 6), np.nan)
+        q0 = self.cell.q.copy()
+        try:
+            for i in range(len(q)):
+                sols = q[i, [k for k in order[i] if ok[i, k]]]
+                if len(sols):
+                    got = self.cell.place_first_collision_free(sols)
+                    if got is not None:
+                        out[i] = got
+        finally:
+            self.cell.place(q0)
+        self.poses += len(q)
+        self.seconds += time.perf_counter() - t
+        return out
+
+    def close(self) -> None:
+        """Close the cell if this object built it; idempotent."""
+        if self._own:
+            self._own = False
+            self.cell.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 def add_plan(sub: argparse._SubParsersAction) -> None:
@@ -83,9 +149,10 @@ def run_plan_command(args: argparse.Namespace) -> int:
         missing = [n for n in args.features if n not in [f.name for f in scene.features]]
         if missing:
             raise ValueError(f"scene {scene.name}: no feature(s) {missing}; features {[f.name for f in scene.features]}")
-    plan, how = plan_scene(scene, args.features, orientations=args.orientations, ik=cell_ik(scene.robot),
-                           home_deg=HOME_DEG, seed=args.seed, time_limit=args.time_limit, max_tests=args.max_tests,
-                           progress=_Bar())
+    with CollisionFreeIK(scene, HOME_DEG) as ik:
+        plan, how = plan_scene(scene, args.features, orientations=args.orientations, ik=ik, home_deg=HOME_DEG,
+                               seed=args.seed, time_limit=args.time_limit, max_tests=args.max_tests,
+                               progress=_Bar())
     out = plan.to_dict(scene.name, how)
     text = plan.table()
     if args.out:

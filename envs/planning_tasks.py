@@ -231,7 +231,7 @@ def build_planning_bank(n: int, seed: int = 0, n_per_face: int = N_PER_FACE, k_r
     ``time_budget_s``: stop with a ``RuntimeError`` saying how far it got once exceeded."""
     from tqdm import tqdm
 
-    from .plan_command import HOME_DEG, cell_ik
+    from .plan_command import HOME_DEG, CollisionFreeIK
 
     _check_int("n", n, 1)
     _check_int("seed", seed, 0)
@@ -247,9 +247,9 @@ def build_planning_bank(n: int, seed: int = 0, n_per_face: int = N_PER_FACE, k_r
     from .render import RenderCheck
 
     amap = PlanningActionMap(scene, n_per_face)
-    ik = cell_ik(scene.robot)
     checks = [AnalyticCheck(scene, [f]) for f in scene.features]
     cell = Cell(scene)
+    ik = CollisionFreeIK(scene, HOME_DEG, cell=cell)   # the planner's reachability: the env's collision rule
     renderer = RenderCheck(cell)
 
     def replays(idx, actions) -> bool:

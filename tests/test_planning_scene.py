@@ -13,7 +13,8 @@ from cspace_gym.bodies import occluders_per_feature
 from cspace_gym.check import check_viewpoint
 from cspace_gym.planning import FeasibilityOracle, PlanningBudgetError, min_cover, orientation_set, plan_scene
 from cspace_gym.scene import load_scene
-from envs.plan_command import cell_ik
+from envs.cell import Cell
+from envs.plan_command import CollisionFreeIK, cell_ik
 
 SMALL = ["t1", "pa1", "pa2", "pb1", "sy1"]
 
@@ -24,8 +25,14 @@ def scene():
 
 
 @pytest.fixture(scope="module")
-def small_plan(scene):
-    plan, _ = plan_scene(scene, SMALL, orientations=2, ik=cell_ik(scene.robot), seed=0)
+def ik(scene):
+    with CollisionFreeIK(scene) as ik:
+        yield ik
+
+
+@pytest.fixture(scope="module")
+def small_plan(scene, ik):
+    plan, _ = plan_scene(scene, SMALL, orientations=2, ik=ik, seed=0)
     return plan
 
 
@@ -40,10 +47,10 @@ def test_inspection_scene_has_the_required_part(scene):
         assert scene.object_body.carries(f.surface_points, 1e-6).all(), f.name
 
 
-def test_optimum_equals_brute_force_over_all_subsets_and_covers(scene, small_plan):
+def test_optimum_equals_brute_force_over_all_subsets_and_covers(scene, small_plan, ik):
     feats = [scene.feature(n) for n in SMALL]
     R, _ = orientation_set(scene, feats, 2)
-    oracle = FeasibilityOracle(scene.sensor, feats, R, [scene.object_body], scene.robot, cell_ik(scene.robot),
+    oracle = FeasibilityOracle(scene.sensor, feats, R, [scene.object_body], scene.robot, ik,
                                np.random.default_rng(0))
     feasible = []                                               # every subset at every orientation
     for r in range(len(R)):
@@ -73,8 +80,37 @@ def test_every_viewpoint_passes_the_check_and_ray_casting(scene, small_plan):
         assert any(k.startswith("occlusion") for k in chk.margins)          # ray casting ran
         assert vp.margin_mm > 0 and np.all(np.isfinite(vp.joints_deg))
         covered |= set(vp.features)
+    with Cell(scene) as cell:                         # every viewpoint's joints: collision-free in pybullet
+        for vp in small_plan.viewpoints:
+            cell.place(vp.joints_deg)
+            assert cell.collision_free(), (vp.features, cell.collisions())
+            assert np.allclose(cell.reached_pose(vp.joints_deg), vp.pose, atol=1e-6)
     assert covered == set(SMALL) - set(small_plan.uncoverable)
     assert small_plan.tour.method == "held-karp" and sorted(small_plan.tour.order) == list(range(small_plan.count))
+
+
+def test_collision_free_ik_follows_the_cell_rule(scene, ik):
+    """Reachability injected into the planner is the env's rule: a within-limits IK branch at
+    which the cell reports no collision; a pose whose every branch collides is unreachable."""
+    kin = cell_ik(scene.robot)
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-90, 90, (40, 6))
+    q[:, 4] = rng.uniform(-120, -20, 40)
+    with Cell(scene) as cell:
+        poses = np.array([cell.reached_pose(v) for v in q])
+        got, plain = ik(poses), kin(poses)
+        n_free = n_blocked = 0
+        for T, g, p in zip(poses, got, plain):
+            sols = cell.ik_solutions(T)
+            expect = cell.place_first_collision_free(sols) is not None
+            assert np.all(np.isfinite(g)) == expect
+            assert np.all(np.isfinite(p)) == (len(sols) > 0)
+            if expect:
+                cell.place(g)
+                assert cell.collision_free() and np.allclose(cell.reached_pose(g), T, atol=1e-6)
+            n_free += expect
+            n_blocked += len(sols) > 0 and not expect
+    assert n_free > 5 and n_blocked > 5          # both cases occur in the sample
 
 
 def test_unreachable_feature_is_named_uncoverable(tmp_path):
@@ -85,13 +121,15 @@ def test_unreachable_feature_is_named_uncoverable(tmp_path):
     p = tmp_path / "back.yaml"
     p.write_text(yaml.safe_dump(d))
     sc = load_scene(p)
-    plan, _ = plan_scene(sc, ["t1", "back"], orientations=2, ik=cell_ik(sc.robot))
+    with CollisionFreeIK(sc) as ik:
+        plan, _ = plan_scene(sc, ["t1", "back"], orientations=2, ik=ik)
     assert plan.uncoverable == ("back",) and plan.count == 1 and plan.status == "optimal"
     assert plan.to_dict("back")["uncoverable"] == ["back"]
 
 
 def test_planning_is_deterministic_and_budgeted(scene, small_plan):
-    again, how = plan_scene(scene, SMALL, orientations=2, ik=cell_ik(scene.robot), seed=0)
+    with CollisionFreeIK(scene) as fresh:                  # a fresh cell: nothing carried over
+        again, how = plan_scene(scene, SMALL, orientations=2, ik=fresh, seed=0)
     a, b = small_plan.to_dict("inspection", how), again.to_dict("inspection", how)
     a.pop("seconds"), b.pop("seconds")
     assert json.dumps(a) == json.dumps(b)

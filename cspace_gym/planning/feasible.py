@@ -19,11 +19,16 @@ Non-emptiness (:meth:`FeasibilityOracle.test`):
   is a witness without the LP;
 * else the convex part is empty (Chebyshev LP, radius <= 1e-7 mm) -> infeasible, certified;
 * else a *witness* is searched: the interior point of the convex part (its hint, e.g. the
-  ideal viewpoint, or its Chebyshev centre), then ``n_witness`` seeded uniform samples of it;
-  a witness lies in the joint space (outside every hole, inside every region) and, when an
-  ``ik`` callable is given, the robot reaches its pose. No witness -> the subset is treated
-  as infeasible and counted in ``stats["no_witness"]``: a free region thinner than the
-  samples can resolve is missed. Feasible sets are always certified by their witness.
+  ideal viewpoint, or its Chebyshev centre), then its vertices shrunk towards the Chebyshev
+  centre (:data:`SHRINK`), then ``n_witness`` seeded uniform samples of it; a witness lies in
+  the joint space (outside every hole, inside every region) and, when an ``ik`` callable is
+  given, the robot reaches its pose. Reachability is whatever ``ik`` says: the ``plan``
+  command injects a collision-checked one (``envs.plan_command.CollisionFreeIK``: a joint
+  solution within the limits with the robot free of self-collision and of the cell, the
+  env's rule), so a centre where every IK branch collides is replaced by another witness.
+  No witness -> the subset is treated as infeasible and counted in ``stats["no_witness"]``:
+  a free region thinner than the candidates can resolve is missed. Feasible sets are always
+  certified by their witness.
 
 The enumeration over subsets is :mod:`.enumerate`.
 """
@@ -49,6 +54,9 @@ from .shadows import ShadowCache
 N_WITNESS = 128
 #: Witness samples are tested in chunks of this size; the search stops at the first chunk with one.
 WITNESS_CHUNK = 16
+#: Fractions t of the way from the Chebyshev centre to each vertex for the witnesses tried after the
+#: interior point (:meth:`FeasibilityOracle._shrunk_vertices`).
+SHRINK = (0.5, 0.85)
 #: Default budget of joint-space tests for one planning run.
 MAX_TESTS = 20_000
 
@@ -104,7 +112,8 @@ class FeasibilityOracle:
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     n_witness: int = N_WITNESS
     stats: dict = field(default_factory=lambda: {"tests": 0, "feasible": 0, "empty_convex": 0, "no_witness": 0,
-                                                 "hinted": 0, "single_seconds": 0.0, "test_seconds": 0.0})
+                                                 "hinted": 0, "ik_poses": 0, "single_seconds": 0.0,
+                                                 "test_seconds": 0.0, "ik_seconds": 0.0})
 
     def __post_init__(self):
         self.features = list(self.features)
@@ -119,6 +128,7 @@ class FeasibilityOracle:
         self._single: dict[tuple[int, int], CSpace | None] = {}
         self._holes: dict[tuple[int, int], tuple] = {}
         self._reduced: dict = {}
+        self._reached: dict = {}
         self._shadows = ShadowCache(self.sensor)
         self._max_inc = self.sensor.max_incidence
 
@@ -219,22 +229,28 @@ class FeasibilityOracle:
                 alive[idx] = mh >= 0
         return m
 
-    def witness(self, space: CSpace, r: int, n: int, best: bool, subset: Sequence[int] | None = None) -> Witness | None:
+    def witness(self, space: CSpace, r: int, n: int, best: bool, subset: Sequence[int] | None = None,
+                above: float = -np.inf, max_poses: int | None = None) -> Witness | None:
         """A witness pose of ``space`` (see the module docstring). ``best``: the candidate of
-        largest margin among the Chebyshev centre and ``n`` samples; otherwise the polytope's
-        interior point (its interior hint when that lies inside, else the Chebyshev centre)
-        when it is a witness, else the best of the first chunk of ``n`` samples holding one. ``subset``: the features
-        of a joint space of this oracle (faster hole test); None: any space."""
+        largest margin among the Chebyshev centre, the shrunk vertices and ``n`` samples; otherwise
+        the polytope's interior point (its interior hint when that lies inside, else the
+        Chebyshev centre) when it is a witness, else the best of the shrunk vertices holding one,
+        else the best of the first chunk of ``n`` samples holding one. ``subset``: the features
+        of a joint space of this oracle (faster hole test); None: any space. ``above``: only
+        candidates of margin > ``above`` (e.g. a known witness's); ``max_poses``: at most that
+        many candidates (largest margin first) are handed to ``ik`` per call (None: all)."""
         conv = space.convex
         if conv.is_empty:
             return None
         if best:
-            cand = np.vstack([conv.chebyshev[0][None], conv.sample(n, self.rng)])
+            cand = np.vstack([conv.chebyshev[0][None], self._shrunk_vertices(conv), conv.sample(n, self.rng)])
         else:       # the interior hint (a per-feature space's ideal viewpoint) spares the LP
             cand = conv.interior_point()[None]
-        pick = (lambda c: self._pick(space, r, subset, c)) if subset is not None else \
-            (lambda c: self._pick_any(space, r, c))
+        pick = (lambda c: self._pick(space, r, subset, c, above, max_poses)) if subset is not None else \
+            (lambda c: self._pick_any(space, r, c, above, max_poses))
         w = pick(cand)
+        if w is None and not best:      # e.g. the robot collides there: the vertices shrunk to the centre
+            w = pick(self._shrunk_vertices(conv))
         if w is None and not best:
             samples = conv.sample(n, self.rng)
             for s in range(0, n, WITNESS_CHUNK):          # the first chunk holding a witness
@@ -243,8 +259,17 @@ class FeasibilityOracle:
                     break
         return w
 
-    def _pick_any(self, space: CSpace, r: int, cand: FloatArray) -> Witness | None:
-        return self._best(space, r, cand, np.where(space.contains(cand), space.margin(cand), -1.0))
+    @staticmethod
+    def _shrunk_vertices(conv) -> FloatArray:
+        """The convex part's vertices moved towards its Chebyshev centre c, ``c + t (v - c)`` for
+        t in :data:`SHRINK`: interior points spread over the whole part (a witness far from the
+        centre, where the robot may stand differently)."""
+        c, V = conv.chebyshev[0], conv.vertices
+        return np.vstack([c + t * (V - c) for t in SHRINK])
+
+    def _pick_any(self, space: CSpace, r: int, cand: FloatArray, above: float = -np.inf,
+                  max_poses: int | None = None) -> Witness | None:
+        return self._best(space, r, cand, np.where(space.contains(cand), space.margin(cand), -1.0), above, max_poses)
 
     def test(self, r: int, subset: Sequence[int], hints: Sequence[FloatArray] = ()) -> Witness | None:
         """Whether one viewpoint at rotation ``r`` acquires every feature of ``subset``.
@@ -270,25 +295,49 @@ class FeasibilityOracle:
         self.stats["test_seconds"] += time.perf_counter() - t
         return w
 
-    def _pick(self, space: CSpace, r: int, subset, cand: FloatArray) -> Witness | None:
+    def _pick(self, space: CSpace, r: int, subset, cand: FloatArray, above: float = -np.inf,
+              max_poses: int | None = None) -> Witness | None:
         """The candidate of largest margin that lies in the joint space and is reachable."""
-        return self._best(space, r, cand, self.free_margin(r, subset, space, cand))
+        return self._best(space, r, cand, self.free_margin(r, subset, space, cand), above, max_poses)
 
-    def _best(self, space: CSpace, r: int, cand: FloatArray, margins: FloatArray) -> Witness | None:
-        """Of the candidates with ``margins >= 0``, the reachable one of largest margin."""
-        idx = np.flatnonzero(margins >= 0)
+    def _best(self, space: CSpace, r: int, cand: FloatArray, margins: FloatArray, above: float = -np.inf,
+              max_poses: int | None = None) -> Witness | None:
+        """Of the candidates with ``margins >= 0`` (and ``> above``), the reachable one of
+        largest margin (ties: the first), among the ``max_poses`` of largest margin. Reachability
+        is asked in decreasing margin, in chunks of 1, 2, 4, ... candidates, and stops at the
+        first chunk holding a reachable one: a collision-checking ``ik`` then costs a few robot
+        placements per witness, not one per candidate."""
+        idx = np.flatnonzero((margins >= 0) & (margins > above))
         if len(idx) == 0:
             return None
-        pts, margins = cand[idx], margins[idx]
-        joints = None
-        if self.ik is not None:
-            q = np.asarray(self.ik(space.poses(pts)), float).reshape(len(pts), 6)
-            ok = np.all(np.isfinite(q), axis=1)
-            pts, margins, joints = pts[ok], margins[ok], q[ok]
-        if len(pts) == 0:
-            return None
-        k = int(np.argmax(margins))
-        return Witness(r, pts[k], float(margins[k]), None if joints is None else joints[k])
+        order = idx[np.argsort(-margins[idx], kind="stable")][:max_poses]
+        if self.ik is None:
+            k = order[0]
+            return Witness(r, cand[k], float(margins[k]), None)
+        s, n = 0, 1
+        while s < len(order):
+            chunk = order[s:s + n]
+            q = self._reach(space, r, cand[chunk])
+            ok = np.flatnonzero(np.all(np.isfinite(q), axis=1))
+            if len(ok):
+                k = chunk[ok[0]]
+                return Witness(r, cand[k], float(margins[k]), q[ok[0]])
+            s, n = s + n, 2 * n
+        return None
+
+    def _reach(self, space: CSpace, r: int, pts: FloatArray) -> FloatArray:
+        """(n, 6) joints of ``ik`` at ``pts`` with rotation ``r`` (NaN rows: unreachable),
+        memoised per (rotation, position): the witnesses of subsets come back as hints."""
+        keys = [(r, p.tobytes()) for p in pts]
+        new = [j for j, k in enumerate(keys) if k not in self._reached]
+        if new:
+            t = time.perf_counter()
+            q = np.asarray(self.ik(space.poses(pts[new])), float).reshape(len(new), 6)
+            self.stats["ik_poses"] += len(new)
+            self.stats["ik_seconds"] += time.perf_counter() - t
+            for j, row in zip(new, q):
+                self._reached[keys[j]] = row
+        return np.array([self._reached[k] for k in keys]).reshape(len(pts), 6)
 
 
 def _pack(holes) -> tuple[FloatArray, FloatArray, np.ndarray]:

@@ -7,9 +7,11 @@ chosen set, the greedy and one-per-feature baselines, and the tour (:mod:`.tour`
 
 Viewpoint of a chosen set: the most error-tolerant pose of its joint C-space, i.e. the candidate
 of largest C-space margin (:meth:`cspace_gym.cspace.CSpace.margin`: distance to the nearest
-facet, hole or region boundary) among the Chebyshev centre of the joint space's convex part and
-:data:`N_VIEWPOINT` seeded samples of it that lie in the joint space and that the robot reaches.
-Without holes that is the Chebyshev centre itself.
+facet, hole or region boundary) among the Chebyshev centre of the joint space's convex part, its
+vertices shrunk towards the centre and :data:`N_VIEWPOINT` seeded samples of it that lie in the
+joint space and that the robot reaches; reachability is asked for the :data:`N_VIEWPOINT_POSES`
+candidates of largest margin above the set's enumeration witness, which is kept when none of
+them is reachable. Without holes and collisions that is the Chebyshev centre itself.
 
 Reachability is injected: ``ik`` maps (n, 4, 4) reference-device poses to the joint vectors the
 robot would use (NaN rows: unreachable). The library imports no simulator and no robot solver;
@@ -35,6 +37,9 @@ from .tour import Tour, plan_tour
 
 #: Seeded candidates per chosen set when its viewpoint is placed.
 N_VIEWPOINT = 2048
+#: Of those, at most this many (largest margin first, above the set's witness) are handed to the
+#: reachability test: with a collision-checking ``ik`` each costs robot placements.
+N_VIEWPOINT_POSES = 64
 
 
 @dataclass(frozen=True)
@@ -154,7 +159,8 @@ def plan_viewpoints(sensor: Sensor, features: Sequence[Feature], rotations: Floa
     for j in cover.chosen:
         s = sets[j]
         space = oracle.joint(s.rotation, s.features)
-        w = oracle.witness(space, s.rotation, n_viewpoint, best=True, subset=s.features) or s.witness
+        w = oracle.witness(space, s.rotation, n_viewpoint, best=True, subset=s.features,
+                           above=s.witness.margin_mm, max_poses=N_VIEWPOINT_POSES) or s.witness
         viewpoints.append(Viewpoint(make_transform(oracle.rotations[s.rotation], w.position),
                                     tuple(names[i] for i in s.features), w.joints_deg, w.margin_mm, s.rotation))
     tour = None
