@@ -1,5 +1,5 @@
-"""Viewpoint planning, the combinatorial parts: minimum cover (HiGHS) against brute force,
-greedy, the tour (Held-Karp against brute force, the heuristic), the orientation grid and the
+"""Viewpoint planning, the combinatorial parts: the maximal feasible sets (cliques, Max-Miner,
+closures) against brute force, minimum cover (HiGHS) against brute force, greedy, the tour (Held-Karp against brute force, the heuristic), the orientation grid and the
 housing part."""
 import itertools
 
@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from cspace_gym.parts import Boss, HousingSpec, Pocket, Rib, housing_body, housing_from_dict
-from cspace_gym.planning import cone_eulers, greedy_cover, min_cover, plan_tour
+from cspace_gym.planning import PlanningBudgetError, Witness, cone_eulers, greedy_cover, maximal_feasible_sets, min_cover, \
+    plan_tour
 from cspace_gym.planning.tour import _length, _nearest_neighbour, _two_opt, joint_distance
 from cspace_gym.transforms import NULL_ORIENTATION, euler_zyx
 
@@ -26,6 +27,58 @@ def random_instance(rng, K, n_sets):
         size = int(rng.integers(1, max(2, K // 2) + 1))
         sets.append(tuple(sorted(rng.choice(K, size=size, replace=False).tolist())))
     return sets
+
+
+class PointOracle:
+    """A stand-in for FeasibilityOracle with the same structure: per rotation, feature i is
+    acquirable from the positions in ``cover[r][i]`` (a finite set of integers); a subset is
+    feasible when one position serves all of it, and that position is its witness. Pairwise
+    feasibility does not imply feasibility here (three sets can meet pairwise only)."""
+
+    def __init__(self, cover):
+        self.cover = cover
+        self.features = list(range(len(cover[0])))
+        self.rotations = list(range(len(cover)))
+        self.stats = {"tests": 0}
+
+    def test(self, r, subset, hints=()):
+        self.stats["tests"] += 1
+        common = set.intersection(*[self.cover[r][i] for i in subset])
+        return Witness(r, np.array([min(common), 0.0, 0.0]), 1.0, None) if common else None
+
+    def closure(self, w, among):
+        p = int(w.position[0])
+        return tuple(i for i in among if p in self.cover[w.rotation][i]), 1.0
+
+
+def brute_maximal(cover):
+    out = set()
+    for r, sets in enumerate(cover):
+        feas = [frozenset(s) for k in range(1, len(sets) + 1) for s in itertools.combinations(range(len(sets)), k)
+                if set.intersection(*[sets[i] for i in s])]
+        out |= set(feas)
+    return {s for s in out if not any(s < t for t in out)}
+
+
+def test_maximal_sets_equal_brute_force_over_subsets():
+    rng = np.random.default_rng(5)
+    n_clique_runs = 0
+    for trial in range(60):
+        K, m, n_pos = int(rng.integers(3, 9)), int(rng.integers(1, 4)), int(rng.integers(2, 9))
+        cover = [[set(rng.choice(n_pos, size=int(rng.integers(0, n_pos + 1)), replace=False).tolist())
+                  for _ in range(K)] for _ in range(m)]
+        if trial == 0:                   # a triangle that meets pairwise only, plus a shared feature
+            cover = [[{0, 1}, {1, 2}, {2, 0}, {0, 1, 2}]]
+        oracle = PointOracle(cover)
+        sets, counts = maximal_feasible_sets(oracle)
+        got = [frozenset(s.features) for s in sets]
+        assert len(got) == len(set(got)) and set(got) == brute_maximal(cover), trial
+        for s in sets:                                   # every witness serves its whole set
+            assert all(int(s.witness.position[0]) in cover[s.rotation][i] for i in s.features)
+        n_clique_runs += counts["cliques"] > 0
+    assert n_clique_runs > 10                            # the pairwise-graph path ran
+    with pytest.raises(PlanningBudgetError, match="max_cliques=1"):
+        maximal_feasible_sets(PointOracle([[{0}, {1}, {0, 1}, {2}]]), max_cliques=1)   # cliques {0, 2}, {1, 2}, {3}
 
 
 def test_min_cover_equals_brute_force_and_greedy_is_never_better():

@@ -229,6 +229,22 @@ class FeasibilityOracle:
                 alive[idx] = mh >= 0
         return m
 
+    def closure(self, w: Witness, among: Sequence[int]) -> tuple[tuple[int, ...], float]:
+        """The features of ``among`` whose own joint space at ``w.rotation`` holds the witness
+        position, and the witness's margin in the joint space of all of them (the least of
+        theirs). The robot reaches the pose already, so ``w`` certifies that whole set."""
+        r, p = w.rotation, np.asarray(w.position, float).reshape(1, 3)
+        got, margin = [], np.inf
+        for i in among:
+            space = self.single(r, i)
+            if space is None:
+                continue
+            m = float(self.free_margin(r, (i,), space, p)[0])
+            if m >= 0:
+                got.append(int(i))
+                margin = min(margin, m)
+        return tuple(sorted(got)), margin
+
     def witness(self, space: CSpace, r: int, n: int, best: bool, subset: Sequence[int] | None = None,
                 above: float = -np.inf, max_poses: int | None = None) -> Witness | None:
         """A witness pose of ``space`` (see the module docstring). ``best``: the candidate of
