@@ -4,7 +4,9 @@ per feasibility test, and how the enumeration grows with K = 5, 10, 20, 30 featu
 The K series draws K features (seeded) from a pool of 30 on the inspection housing: the scene's
 15 and 15 more on the top face, the pocket floors and the +y, -y, -x sides (all 20 mm, planar).
 Every figure is also given as a ratio to ``timing.reference_workload`` timed in the same run
-(the machine is shared and noisy). The optimum is exact for the orientation set O.
+(the machine is shared and noisy). The optimum is exact for the orientation set O. Reachability
+is the plan command's: OPW IK with the robot collision-free in the cell (``CollisionFreeIK``);
+``ik ms/pose`` is its time per pose asked.
 
     python bench/bench_planning.py [--ks 5,10,20,30] [--orientations 7] [--json out.json]
 """
@@ -21,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from cspace_gym.feature import Feature  # noqa: E402
 from cspace_gym.planning import incidence_cone_grid, plan_scene, plan_viewpoints  # noqa: E402
 from cspace_gym.scene import load_scene  # noqa: E402
-from envs.plan_command import HOME_DEG, cell_ik  # noqa: E402
+from envs.plan_command import HOME_DEG, CollisionFreeIK  # noqa: E402
 from timing import median_time, reference_workload  # noqa: E402
 
 #: 15 extra features on the housing (object frame): name, position, normal.
@@ -49,7 +51,7 @@ def main(argv=None):
     ref = median_time(reference_workload, 5)
     print(f"reference workload: {ref * 1e3:.1f} ms (machine shared: compare ratios)")
     scene = load_scene("inspection")
-    ik = cell_ik(scene.robot)
+    ik = CollisionFreeIK(scene, HOME_DEG)        # the plan command's reachability (collision-checked)
     out = {"reference_seconds": ref, "inspection": {}, "growth": []}
 
     t = time.perf_counter()
@@ -62,16 +64,18 @@ def main(argv=None):
                          "per_feature_count": plan.per_feature_count, "orientations": plan.orientation_set_size,
                          "tests": st["tests"], "maximal_sets": st["maximal_sets"],
                          "single_space_seconds": st["single_seconds"], "test_ms_excluding_spaces": per_test * 1e3,
-                         "tour": plan.tour.method, "joint_travel_deg": plan.tour.joint_travel_deg}
+                         "tour": plan.tour.method, "joint_travel_deg": plan.tour.joint_travel_deg,
+                         "ik_poses": st["ik_poses"], "ik_seconds": st["ik_seconds"], "cliques": st["cliques"]}
     print(f"plan inspection ({how}, |O| = {plan.orientation_set_size}): {wall:.2f} s = {wall / ref:.1f}x reference; "
           f"{plan.count} viewpoints ({plan.status}, exact for the orientation set O), LP bound {plan.lower_bound}, "
           f"greedy {plan.greedy_count}, one per feature {plan.per_feature_count}; {st['tests']} tests, "
-          f"{per_test * 1e3:.2f} ms per test beyond the per-feature spaces ({st['single_seconds']:.2f} s)")
+          f"{per_test * 1e3:.2f} ms per test beyond the per-feature spaces ({st['single_seconds']:.2f} s); "
+          f"collision-checked IK {st['ik_seconds']:.2f} s for {st['ik_poses']} poses")
 
     pool = feature_pool(scene)
     order = np.random.default_rng(args.seed).permutation(len(pool))
     print(f"{'K':>3s} {'|O|':>4s} {'tests':>6s} {'feasible':>8s} {'maximal':>7s} {'opt':>4s} {'greedy':>6s} "
-          f"{'s':>7s} {'x ref':>7s} {'ms/test':>8s}  tested per level")
+          f"{'s':>7s} {'x ref':>7s} {'ms/test':>8s} {'cliques':>7s} {'ik s':>6s}  tested per level")
     for K in [int(k) for k in args.ks.split(",")]:
         feats = [pool[i] for i in sorted(order[:K])]
         R = incidence_cone_grid(feats, args.orientations, scene.sensor.max_incidence)
@@ -86,9 +90,12 @@ def main(argv=None):
                               "maximal_sets": st["maximal_sets"], "count": p.count, "status": p.status,
                               "greedy_count": p.greedy_count, "seconds": wall, "x_reference": wall / ref,
                               "test_ms_excluding_spaces": ms, "single_space_seconds": st["single_seconds"],
-                              "levels": st["levels"], "no_witness": st["no_witness"]})
+                              "levels": st["levels"], "no_witness": st["no_witness"], "cliques": st["cliques"],
+                              "ik_poses": st["ik_poses"], "ik_seconds": st["ik_seconds"]})
         print(f"{K:3d} {len(R):4d} {st['tests']:6d} {st['feasible']:8d} {st['maximal_sets']:7d} {p.count:4d} "
-              f"{p.greedy_count:6d} {wall:7.2f} {wall / ref:7.1f} {ms:8.2f}  {levels}")
+              f"{p.greedy_count:6d} {wall:7.2f} {wall / ref:7.1f} {ms:8.2f} {st['cliques']:7d} {st['ik_seconds']:6.2f}  "
+              f"{levels}", flush=True)
+    ik.close()
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))
 
