@@ -7,7 +7,7 @@
     (:func:`cspace_gym.planning.maximal_feasible_sets`, the same joint-space tests as the exact
     planner), each certified by a witness pose; every step it commands the witness of the set
     acquiring the most features not yet acquired (ties: enumeration order), each set at most
-    once (a witness the cell rejects, e.g. a robot collision the planner does not model, is not
+    once (a witness the cell rejects, e.g. one that rendering does not confirm, is not
     retried). This is the greedy set cover, ln K + 1 from the optimum in the worst case.
 
 Evaluation (:func:`evaluate_planning`, what ``cspace-gym evaluate`` runs for a planning id)

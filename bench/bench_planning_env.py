@@ -27,15 +27,16 @@ def classify(bank_path: str, n_tasks: int) -> dict:
     from envs.acquisition import acquire
     from envs.analytic import AnalyticCheck
     from envs.cell import Cell
-    from envs.plan_command import HOME_DEG, cell_ik
+    from envs.plan_command import HOME_DEG, CollisionFreeIK
     from envs.planning_tasks import K_MAX, K_MIN, PlanningActionMap, PlanningBank
     from envs.render import RenderCheck
 
     bank = PlanningBank.load(bank_path)
     sc = load_scene("inspection")
-    amap, ik = PlanningActionMap(sc, int(bank.meta["n_per_face"])), cell_ik(sc.robot)
+    amap = PlanningActionMap(sc, int(bank.meta["n_per_face"]))
     checks = [AnalyticCheck(sc, [f]) for f in sc.features]
     cell = Cell(sc)
+    ik = CollisionFreeIK(sc, HOME_DEG, cell=cell)   # the build's reachability
     renderer = RenderCheck(cell)
     causes: Counter = Counter()
     for i in range(min(n_tasks, len(bank))):

@@ -40,13 +40,15 @@ for _name, _kw in _VARIANTS.items():
                      kwargs={**_kw, "reward_mode": _reward})
 
 _PLANNING_ENTRY = "envs.planning_env:ViewpointPlanningEnv"
+_PLANNING_VECTOR_ENTRY = "envs.planning_env:ViewpointPlanningVectorEnv"
 #: The viewpoint-planning ids (:mod:`envs.planning_env`).
 PLANNING_IDS: list[str] = []
 for _suffix, _reward in (("", "sparse"), ("Dense", "dense")):
     _id = f"CSpaceGym/ViewpointPlanning{_suffix}-v0"
     PLANNING_IDS.append(_id)
     if _id not in registry:
-        register(id=_id, entry_point=_PLANNING_ENTRY, kwargs={"reward_mode": _reward})
+        register(id=_id, entry_point=_PLANNING_ENTRY, vector_entry_point=_PLANNING_VECTOR_ENTRY,
+                 kwargs={"reward_mode": _reward})
 
 #: Every id: the search ids, then the planning ids.
 ENV_IDS: list[str] = [*SEARCH_IDS, *PLANNING_IDS]

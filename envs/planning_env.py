@@ -21,7 +21,7 @@ from .render import RenderCheck
 from .reward import REWARD_MODES, STEP_COST, shaping_weight, violations
 from .task_bank import cache_dir
 
-__all__ = ["ViewpointPlanningEnv", "default_planning_bank"]
+__all__ = ["ViewpointPlanningEnv", "ViewpointPlanningVectorEnv", "default_planning_bank"]
 
 #: Tasks of the default planning bank (``$CSPACE_GYM_PLANNING_N`` overrides), its seed.
 DEFAULT_N, DEFAULT_SEED = 60, 0
@@ -240,3 +240,46 @@ class ViewpointPlanningEnv(gym.Env):
         if not self._closed:
             self._closed = True
             self.cell.close()
+
+
+#: Most sub-envs of :class:`ViewpointPlanningVectorEnv` (each holds its own pybullet cell).
+MAX_PLANNING_ENVS = 32
+
+
+class ViewpointPlanningVectorEnv(gym.vector.SyncVectorEnv):
+    """N planning envs for ``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")``
+    on the planning ids: Gymnasium's :class:`~gymnasium.vector.SyncVectorEnv` over N
+    :class:`ViewpointPlanningEnv` that share one loaded bank (read once, not N times); each
+    sub-env has its own simulated cell, so a step costs N single steps (no batching: a planning
+    step always places the robot and renders, which the search ids' vector env batches away only
+    for analytically rejected poses). With the same seeds it returns what N single envs return.
+
+    Arguments: ``num_envs`` (1 to :data:`MAX_PLANNING_ENVS`), the single env's ``tasks``,
+    ``split``, ``reward_mode`` and ``confirm``, and ``autoreset_mode`` (``"next_step"`` |
+    ``"same_step"`` | ``"disabled"``, or a :class:`gymnasium.vector.AutoresetMode`)."""
+
+    def __init__(self, num_envs: int = 1, tasks="default", split: str = "train", reward_mode: str = "sparse",
+                 confirm: str = "render", autoreset_mode="next_step"):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
+                or not 1 <= num_envs <= MAX_PLANNING_ENVS:
+            raise ValueError(f"num_envs must be an integer in [1, {MAX_PLANNING_ENVS}], got {num_envs!r}")
+        if isinstance(tasks, PlanningBank):
+            bank = tasks
+        elif isinstance(tasks, str) and tasks == "default":
+            bank = default_planning_bank()
+        elif isinstance(tasks, (str, os.PathLike)):
+            bank = PlanningBank.load(tasks)
+        else:
+            raise ValueError(f"tasks must be 'default', a bank file or a PlanningBank, got {type(tasks).__name__}")
+
+        modes = {"next_step": gym.vector.AutoresetMode.NEXT_STEP, "same_step": gym.vector.AutoresetMode.SAME_STEP,
+                 "disabled": gym.vector.AutoresetMode.DISABLED}
+        if not isinstance(autoreset_mode, gym.vector.AutoresetMode):
+            if autoreset_mode not in modes:
+                raise ValueError(f"autoreset_mode must be one of {sorted(modes)}, got {autoreset_mode!r}")
+            autoreset_mode = modes[autoreset_mode]
+
+        def make():
+            return ViewpointPlanningEnv(tasks=bank, split=split, reward_mode=reward_mode, confirm=confirm)
+
+        super().__init__([make for _ in range(int(num_envs))], autoreset_mode=autoreset_mode)

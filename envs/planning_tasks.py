@@ -10,7 +10,8 @@ Family ``inspection-subsets``
     draw is redrawn (attempt + 1) when a feature is uncoverable, when a planned viewpoint lies
     outside the action's box, or when replaying the optimal plan in the simulated cell from home
     (:func:`envs.acquisition.acquire`, confirmed by rendering) does not acquire every feature:
-    the planner checks neither robot collisions nor rendering, the env does. So every stored task
+    the planner checks robot collisions with the env's rule (:class:`envs.plan_command.CollisionFreeIK`
+    on the build's own cell) but does not render, the env does. So every stored task
     is completed by its optimal plan in ``optimal_viewpoints`` steps, and since the env's
     acquisition is stricter than the planner's C-space test, no plan of the env does it in fewer
     viewpoints of O. The share of rejected draws is ``attempt`` (per task) and is reported with

@@ -95,6 +95,32 @@ def test_determinism(bank_path):
         assert np.array_equal(np.asarray(x), np.asarray(y))
 
 
+def test_vector_entry_point_matches_single_envs(bank_path):
+    """gymnasium.make_vec(..., vectorization_mode="vector_entry_point") on a planning id: the same
+    observations and rewards as two single envs with the same seeds and actions, and the
+    optimum per sub-env in the info."""
+    vec = gym.make_vec("CSpaceGym/ViewpointPlanningDense-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                       tasks=str(bank_path), split="all")
+    singles = [gym.make("CSpaceGym/ViewpointPlanningDense-v0", tasks=str(bank_path), split="all") for _ in range(2)]
+    obs, info = vec.reset(seed=[3, 4])
+    got = [e.reset(seed=s) for e, s in zip(singles, (3, 4))]
+    for k in range(2):
+        assert np.array_equal(obs["features"][k], got[k][0]["features"])
+        assert info["optimal_viewpoints"][k] == got[k][1]["optimal_viewpoints"]
+    acts = np.random.default_rng(0).uniform(-1, 1, (3, 2, 6)).astype(np.float32)
+    for a in acts:
+        obs, r, term, trunc, _ = vec.step(a)
+        for k, e in enumerate(singles):
+            o, rk, tk, uk, _ = e.step(a[k])
+            assert np.array_equal(obs["acquired"][k], o["acquired"]) and r[k] == rk and term[k] == tk
+    with pytest.raises(ValueError, match="num_envs"):
+        gym.make_vec("CSpaceGym/ViewpointPlanning-v0", num_envs=0, vectorization_mode="vector_entry_point",
+                     tasks=str(bank_path))
+    vec.close()
+    for e in singles:
+        e.close()
+
+
 def test_oracle_optimal_plan_in_k_opt_steps(bank_path):
     """The planner's optimal plan, replayed, acquires every feature in exactly K_opt steps."""
     e = gym.make("CSpaceGym/ViewpointPlanning-v0", tasks=str(bank_path), split="all")
