@@ -207,6 +207,13 @@ def _jsonable(v):
 
 
 # ---------------------------------------------------------------------------- envs
+def _horizon_kwargs(env_id: str, horizon: int) -> dict:
+    """``horizon`` for the search ids; none for the planning ids (their budget is 2K steps)."""
+    import envs
+
+    return {} if env_id in envs.PLANNING_IDS else {"horizon": horizon}
+
+
 def _make_env(env_id: str, horizon: int, split: str = "train", confirm: str = "render"):
     """Module-level factory (picklable for subprocess workers). ``split``: the task-bank split
     the env draws from (``envs.task_bank``; ignored by ids without a bank)."""
@@ -215,7 +222,7 @@ def _make_env(env_id: str, horizon: int, split: str = "train", confirm: str = "r
 
     import envs  # noqa: F401  (registers the ids in the worker)
 
-    return Monitor(gym.make(env_id, horizon=horizon, split=split, confirm=confirm))
+    return Monitor(gym.make(env_id, **_horizon_kwargs(env_id, horizon), split=split, confirm=confirm))
 
 
 def make_vec(cfg: TrainConfig, resume_count: int):
@@ -236,7 +243,8 @@ def make_vec(cfg: TrainConfig, resume_count: int):
 
         venv = VecMonitor(VectorEnvAdapter(gym.make_vec(cfg.env, num_envs=cfg.n_envs,
                                                         vectorization_mode="vector_entry_point",
-                                                        horizon=cfg.horizon, split="train", confirm=cfg.confirm,
+                                                        **_horizon_kwargs(cfg.env, cfg.horizon), split="train",
+                                                        confirm=cfg.confirm,
                                                         autoreset_mode="same_step")))
     else:
         fns = [partial(_make_env, cfg.env, cfg.horizon, "train", cfg.confirm) for _ in range(cfg.n_envs)]
@@ -426,7 +434,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     last = os.path.join(ck, "last.zip")
     state = run_state(cfg, os.path.join(ck, "state.json"), last, resume)
     venv = make_vec(cfg, state["resume_count"])
-    eval_env = gym.make(cfg.env, horizon=cfg.horizon, split="validation")   # never the test split
+    eval_env = gym.make(cfg.env, **_horizon_kwargs(cfg.env, cfg.horizon), split="validation")   # never the test split
     model = None
     try:
         if resume:

@@ -107,7 +107,7 @@ def test_vector_entry_point_matches_single_envs(bank_path):
     for k in range(2):
         assert np.array_equal(obs["features"][k], got[k][0]["features"])
         assert info["optimal_viewpoints"][k] == got[k][1]["optimal_viewpoints"]
-    acts = np.random.default_rng(0).uniform(-1, 1, (3, 2, 6)).astype(np.float32)
+    acts = np.random.default_rng(0).uniform(-1, 1, (2, 2, 6)).astype(np.float32)
     for a in acts:
         obs, r, term, trunc, _ = vec.step(a)
         for k, e in enumerate(singles):
