@@ -181,3 +181,11 @@ def test_bank_build_is_deterministic(bank_path, tmp_path):
     small, big = PlanningBank.load(a), PlanningBank.load(bank_path)
     for k in FIELDS:
         assert np.array_equal(small.arrays[k][0], big.arrays[k][0]), k
+
+
+def test_train_passes_horizon_to_search_ids_only():
+    """cspace-gym train builds planning envs without --horizon (their budget is 2K steps)."""
+    from agents.train import _horizon_kwargs
+
+    assert all(_horizon_kwargs(i, 7) == {} for i in envs.PLANNING_IDS)
+    assert all(_horizon_kwargs(i, 7) == {"horizon": 7} for i in envs.SEARCH_IDS)
