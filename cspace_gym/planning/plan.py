@@ -39,7 +39,7 @@ from .tour import Tour, plan_tour
 N_VIEWPOINT = 2048
 #: Of those, at most this many (largest margin first, above the set's witness) are handed to the
 #: reachability test: with a collision-checking ``ik`` each costs robot placements.
-N_VIEWPOINT_POSES = 64
+N_VIEWPOINT_POSES = 16
 
 
 @dataclass(frozen=True)
