@@ -68,7 +68,7 @@ class CollisionFreeIK:
     no valid branch is collision-free.
 
     ``cell``: a :class:`envs.cell.Cell` of ``scene`` to use (its placement is restored after
-    each call); default: one is built and owned (:meth:`close`). ``poses`` and ``seconds``
+    each call); default: one is built and owned (:meth:`close`; left where the last test put it). ``poses`` and ``seconds``
     count the poses tested and the time spent."""
 
     def __init__(self, scene, home_deg=HOME_DEG, cell=None):
@@ -93,7 +93,8 @@ class CollisionFreeIK:
                     if got is not None:
                         out[i] = got
         finally:
-            self.cell.place(q0)
+            if not self._own:           # a borrowed cell gets its placement back
+                self.cell.place(q0)
         self.poses += len(q)
         self.seconds += time.perf_counter() - t
         return out

@@ -174,9 +174,11 @@ def test_greedy_cspace_and_random_search_evaluation(bank_path, tmp_path):
 
 
 def test_bank_build_is_deterministic(bank_path, tmp_path):
-    """Same seed, same bytes; and a smaller bank is a prefix of a larger one (task i depends on (seed, i))."""
-    a = build_planning_bank(1, seed=0, k_range=(4, 6), progress=False).save(tmp_path / "a.npz")
-    b = build_planning_bank(1, seed=0, k_range=(4, 6), progress=False).save(tmp_path / "b.npz")
+    """A second, independent build of task 0 (seed 0) equals the fixture's task 0 in every field
+    (task i depends on (seed, i) only, so a smaller bank is a prefix of a larger one), and the
+    same bank written twice gives the same bytes."""
+    bank = build_planning_bank(1, seed=0, k_range=(4, 6), progress=False)
+    a, b = bank.save(tmp_path / "a.npz"), bank.save(tmp_path / "b.npz")
     assert a.read_bytes() == b.read_bytes()
     small, big = PlanningBank.load(a), PlanningBank.load(bank_path)
     for k in FIELDS:

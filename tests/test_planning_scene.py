@@ -113,6 +113,25 @@ def test_collision_free_ik_follows_the_cell_rule(scene, ik):
     assert n_free >= 3 and n_blocked >= 3        # both cases occur in the sample
 
 
+def test_side_viewpoint_moves_off_a_colliding_centre(scene, ik):
+    """sx1, sx2 (the -x side): the kinematic-only plan's viewpoint puts the robot in collision in
+    every IK branch; the collision-checked plan takes another witness of the same joint space,
+    collision-free in pybullet and confirmed by the pointwise check and ray casting."""
+    feats = ["sx1", "sx2"]
+    bad, _ = plan_scene(scene, feats, orientations=1, ik=cell_ik(scene.robot), seed=0)
+    good, _ = plan_scene(scene, feats, orientations=1, ik=ik, seed=0)
+    assert bad.count == good.count == 1 and good.status == "optimal"
+    bodies = occluders_per_feature(list(scene.features), [scene.object_body])
+    with Cell(scene) as cell:
+        sols = cell.ik_solutions(bad.viewpoints[0].pose)
+        assert len(sols) and all(cell.place_first_collision_free([q]) is None for q in sols)
+        vp = good.viewpoints[0]
+        cell.place(vp.joints_deg)
+        assert cell.collision_free() and np.allclose(cell.reached_pose(vp.joints_deg), vp.pose, atol=1e-6)
+    chk = check_viewpoint(scene.sensor, [scene.feature(n) for n in feats], vp.pose, bodies=bodies)
+    assert chk.ok.all() and any(k.startswith("occlusion") for k in chk.margins)
+
+
 def test_unreachable_feature_is_named_uncoverable(tmp_path):
     from importlib.resources import files
 
