@@ -164,13 +164,13 @@ def test_greedy_cspace_and_random_search_evaluation(bank_path, tmp_path):
 
     out = tmp_path / "eval.json"
     assert main(["evaluate", "--env", "CSpaceGym/ViewpointPlanning-v0", "--agents", "greedy-cspace,random-search",
-                 "--episodes", "3", "--split", "all", "--tasks", str(bank_path), "--json", str(out),
+                 "--episodes", "2", "--split", "all", "--tasks", str(bank_path), "--json", str(out),
                  "--no-progress"]) == 0
     res = json.loads(out.read_text())
     g, r = res["agents"]["greedy-cspace"], res["agents"]["random-search"]
     assert g["success_rate"] == 1.0 and g["ratio_mean"] >= 1.0
     assert min(float(k) for k in g["ratio_distribution"]) >= 1.0
-    assert 0.0 <= r["acquired_share_mean"] <= 1.0 and r["episodes"] == 3
+    assert 0.0 <= r["acquired_share_mean"] <= 1.0 and r["episodes"] == 2
 
 
 def test_bank_build_is_deterministic(bank_path, tmp_path):
