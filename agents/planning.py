@@ -7,7 +7,7 @@
     (:func:`cspace_gym.planning.maximal_feasible_sets`, the same joint-space tests as the exact
     planner), each certified by a witness pose; every step it commands the witness of the set
     acquiring the most features not yet acquired (ties: enumeration order), each set at most
-    once (a witness the cell rejects, e.g. a robot collision the planner does not model, is not
+    once (a witness the cell rejects, e.g. one that rendering does not confirm, is not
     retried). This is the greedy set cover, ln K + 1 from the optimum in the worst case.
 
 Evaluation (:func:`evaluate_planning`, what ``cspace-gym evaluate`` runs for a planning id)
@@ -48,11 +48,11 @@ class GreedyCSpaceAgent(Agent):
 
     def _enumerate(self, u) -> list:
         from cspace_gym.planning import FeasibilityOracle, maximal_feasible_sets
-        from envs.plan_command import cell_ik
+        from envs.plan_command import CollisionFreeIK
 
         sc = u.scene
         oracle = FeasibilityOracle(sc.sensor, list(u.task.features), u.action_map.rotations,
-                                   [sc.object_body, *sc.occluders], sc.robot, cell_ik(sc.robot), self.rng)
+                                   [sc.object_body, *sc.occluders], sc.robot, CollisionFreeIK(sc, cell=u.cell), self.rng)
         sets, _ = maximal_feasible_sets(oracle, max_tests=self.max_tests)
         out = []
         for s in sets:
