@@ -324,9 +324,9 @@ def test_delta_mode():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id", ["CSpaceGym/ViewpointSearch-v0", "CSpaceGym/ViewpointSearchRandom-v0"])
-def test_no_growth(env_id):
-    e = gym.make(env_id)
+def test_no_growth_fixed():
+    """10^4 steps of the fixed id: the world keeps its bodies and the process its memory."""
+    e = gym.make("CSpaceGym/ViewpointSearch-v0")
     u = e.unwrapped
     e.reset(seed=0)
     e.action_space.seed(0)
@@ -335,11 +335,40 @@ def test_no_growth(env_id):
         _, _, te, tr, _ = e.step(e.action_space.sample())
         if te or tr:
             e.reset()
-            # beyond the scene's and the task's bodies only the parked boxes kept for reuse
-            # (envs.cell.PARK_MAX): bounded, whatever the stream of box sizes
             assert base <= u.cell.body_count() - len(u.task.boxes) <= base + PARK_MAX
         if i == 1000:
             rss0 = _rss()
     growth = (_rss() - rss0) / 2 ** 20
     assert growth < 20, f"RSS grew {growth:.1f} MB"
+    e.close()
+
+
+@pytest.mark.slow
+def test_no_growth_randomised_pool_bounded():
+    """Randomised tasks bring ever new box sizes: the world grows only by the pool of parked
+    boxes (envs.cell.PARK_MAX), whatever the stream. The pool is driven to its bound and then
+    through 4 x PARK_MAX more resets that bring boxes of new sizes: without the
+    bound the count would pass it (one body per new size); RSS stays flat meanwhile."""
+    e = gym.make("CSpaceGym/ViewpointSearchRandom-v0")
+    u = e.unwrapped
+    e.reset(seed=0)
+    e.action_space.seed(0)
+    base = u.cell.body_count() - len(u.task.boxes)      # the task's own bodies come and go
+    full_at = rss0 = None
+    resets = 0
+    for _ in range(10_000):
+        _, _, te, tr, _ = e.step(e.action_space.sample())
+        if not (te or tr):
+            continue
+        e.reset()
+        resets += 1
+        extra = u.cell.body_count() - len(u.task.boxes) - base
+        assert 0 <= extra <= PARK_MAX, (resets, extra)
+        if full_at is None and extra == PARK_MAX:
+            full_at, rss0 = resets, _rss()
+        if full_at is not None and resets - full_at >= 4 * PARK_MAX:
+            break
+    assert full_at is not None and resets - full_at >= 4 * PARK_MAX, (full_at, resets)
+    growth = (_rss() - rss0) / 2 ** 20
+    assert growth < 10, f"RSS grew {growth:.1f} MB"
     e.close()
