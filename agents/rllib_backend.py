@@ -35,7 +35,6 @@ Output directory (the stable-baselines3 path's layout)
 """
 from __future__ import annotations
 
-import csv
 import os
 import platform
 import shutil
@@ -46,7 +45,8 @@ from dataclasses import asdict
 import numpy as np
 
 from .evaluate import TEST_SEED_BASE, VALIDATION_SEED_BASE
-from .train import TrainConfig, atomic_write_json, evaluate_policy, make_logger, run_state, train_seed
+from .train import (TrainConfig, append_csv_row, atomic_write_json, evaluate_policy, make_logger, run_state,
+                    train_seed)
 
 ENV_NAME = "cspace_gym_rllib_env"
 CONNECT_TIMEOUT_S = 3.0
@@ -220,15 +220,6 @@ def save_checkpoint(algo, out: str, state: dict, timesteps: int) -> str:
     return final
 
 
-def _append_csv(path: str, row: dict) -> None:
-    new = not os.path.exists(path)
-    with open(path, "a", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(row))
-        if new:
-            w.writeheader()
-        w.writerow(row)
-
-
 def _metric(res: dict, *keys, default=float("nan")):
     for k in keys:
         res = res.get(k) if isinstance(res, dict) else None
@@ -304,7 +295,7 @@ def train_rllib(cfg: TrainConfig, resume: bool = False, progress: bool = True) -
                 row = {"timesteps": done, "wall_s": state["wall_s"] + time.perf_counter() - state["t0"],
                        **ev, "eval_s": time.perf_counter() - te}
                 state["evals"].append(row)
-                _append_csv(os.path.join(out, "eval.csv"), row)
+                append_csv_row(os.path.join(out, "eval.csv"), row)
                 for k in ("success_rate", "one_step_success_rate", "return_mean"):
                     logger.record(f"eval/{k}", ev[k])
             logger.dump(step=done)

@@ -293,6 +293,17 @@ def atomic_write_json(path: str, obj) -> None:
     atomic_write_bytes(path, json.dumps(obj, indent=2, default=str).encode())
 
 
+def append_csv_row(path: str, row: dict) -> None:
+    """Append ``row`` to the CSV file ``path`` (``eval.csv``), writing the header (the row's
+    keys) when the file is new."""
+    new = not os.path.exists(path)
+    with open(path, "a", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(row))
+        if new:
+            w.writeheader()
+        w.writerow(row)
+
+
 def save_model_atomic(model, path: str) -> None:
     buf = io.BytesIO()
     model.save(buf)
@@ -331,13 +342,7 @@ def _callback(cfg: TrainConfig, out: str, eval_env, state: dict, progress: bool)
             row = {"timesteps": self.num_timesteps, "wall_s": state["wall_s"] + time.perf_counter() - state["t0"],
                    **res, "eval_s": time.perf_counter() - t}
             state["evals"].append(row)
-            path = os.path.join(out, "eval.csv")
-            new = not os.path.exists(path)
-            with open(path, "a", newline="") as fh:
-                w = csv.DictWriter(fh, fieldnames=list(row))
-                if new:
-                    w.writeheader()
-                w.writerow(row)
+            append_csv_row(os.path.join(out, "eval.csv"), row)
             for k in ("success_rate", "one_step_success_rate", "return_mean"):
                 self.logger.record(f"eval/{k}", res[k])
             self.bar.set_postfix(success=f"{res['success_rate']:.2f}", one_step=f"{res['one_step_success_rate']:.2f}")

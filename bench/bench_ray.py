@@ -11,12 +11,11 @@ numpy workload (``timing.reference_workload``) is timed in the same run.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import tempfile
 import time
 
-from timing import median_time, reference_workload
+from timing import median_time, reference_workload, write_json
 
 
 def rllib_rate(env_id: str, runners: int, n_steps: int, iterations: int, confirm: str) -> dict:
@@ -91,9 +90,7 @@ def main() -> None:
         print(f"{r['backend']:5s} runners={r.get('env_runners', '-')}: {r['steps_per_s']:.1f} steps/s "
               f"({r['steps_per_s'] / rows[0]['steps_per_s']:.2f} x sb3)")
     print(f"reference workload {ref * 1e3:.0f} / {ref2 * 1e3:.0f} ms (before / after); ray.init {ray_init:.1f} s")
-    if a.json:
-        with open(a.json, "w") as fh:
-            json.dump(out, fh, indent=2)
+    write_json(a.json, out)
 
 
 if __name__ == "__main__":

@@ -15,12 +15,11 @@ noisy and shared.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 
 import gymnasium as gym
 import numpy as np
-from timing import median_time, reference_workload
+from timing import median_time, reference_workload, write_json
 
 import envs  # noqa: F401
 from envs.task_bank import TaskBank, build_bank, resolve_bank
@@ -91,9 +90,7 @@ def main() -> None:
           f"({out['first_draw_task_x_reference']:.3f} x reference)")
     if args.build:
         print(f"bank build: {out['build_s_per_task']:.2f} s per task (graded, one worker)")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(out, fh, indent=1)
+    write_json(args.json, out)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 puts this folder on ``sys.path``)."""
 from __future__ import annotations
 
+import json
 import time
 
 import numpy as np
@@ -24,3 +25,11 @@ def reference_workload() -> None:
     for _ in range(100):
         a = a @ a
         a /= np.abs(a).max()
+
+
+def write_json(path: str | None, figures: dict) -> None:
+    """Write a benchmark's figures to ``path`` as indented JSON (the ``--json`` option of every
+    script); nothing when ``path`` is None."""
+    if path:
+        with open(path, "w") as fh:
+            json.dump(figures, fh, indent=1)

@@ -7,11 +7,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SUFFIXES = {".py", ".md", ".yaml", ".yml", ".toml", ".sh", ".cfg"}
 SKIP_DIRS = {".git", ".venv", "venv", "__pycache__", ".pytest_cache", "runs", "build", "dist", "node_modules"}
-# Written in pieces so that this file does not match itself.
+# Written in pieces so that this file does not match itself (nor any grep for those paths).
+_SHARED = "sha" + "red"
 FORBIDDEN = [re.compile(p, re.IGNORECASE) for p in (
-    r"\.\./" + "shared",
+    r"\.\./" + _SHARED,
     "/" + r"work/",
-    "shared/" + "reference",
+    _SHARED + "/" + "reference",
     r"\bissue" + r"\s+\d",
     "see " + "report",
 )]
@@ -45,7 +46,7 @@ def test_no_file_cites_what_the_repository_does_not_hold():
 
 
 def test_the_patterns_catch_what_they_are_meant_to():
-    samples = ["see ``/" + "work/shared/x.md``", "(see ``../" + "shared/design/a.md``)",
+    samples = ["see ``/" + "work/" + _SHARED + "/x.md``", "(see ``.." + "/" + _SHARED + "/design/a.md``)",
                "the contract of Issue" + " 3", "(see " + "report)"]
     for s in samples:
         assert any(p.search(s) for p in FORBIDDEN), s
