@@ -116,28 +116,43 @@ def test_close_twice():
     e.close()
 
 
-def _oracle_rate(env_id, episodes):
-    e = gym.make(env_id)
-    wins = 0
-    for s in range(episodes):
-        e.reset(seed=1000 + s)
-        a = e.unwrapped.sample_valid_action()
-        assert a is not None and e.action_space.contains(a)
-        _, r, te, _, info = e.step(a)
-        wins += bool(te and info["success"] and r == 1.0)
-    e.close()
-    return wins / episodes
+ORACLE_EPISODES = 200
+
+
+@pytest.fixture(scope="module")
+def oracle_wins():
+    """``oracle_wins(env_id, n)``: the outcomes of the oracle's first ``n`` one-step episodes
+    (seeds 1000, 1001, ...) in one env per id, in order. The quick and the 200-episode test
+    share the run: the 200 extend the quick test's 25 (the same episodes in the same env)
+    instead of replaying them."""
+    runs = {}
+
+    def wins(env_id, episodes):
+        e, out = runs.setdefault(env_id, (gym.make(env_id), []))
+        while len(out) < episodes:
+            e.reset(seed=1000 + len(out))
+            a = e.unwrapped.sample_valid_action()
+            assert a is not None and e.action_space.contains(a)
+            _, r, te, _, info = e.step(a)
+            out.append(bool(te and info["success"] and r == 1.0))
+            if len(out) == ORACLE_EPISODES:
+                e.close()
+        return out[:episodes]
+
+    yield wins
+    for e, _ in runs.values():
+        e.close()
 
 
 @pytest.mark.parametrize("env_id", SPARSE)
-def test_oracle_quick(env_id):
-    assert _oracle_rate(env_id, 25) >= 0.96
+def test_oracle_quick(env_id, oracle_wins):
+    assert np.mean(oracle_wins(env_id, 25)) >= 0.96
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_oracle_200(env_id):
-    assert _oracle_rate(env_id, 200) >= 0.99
+def test_oracle_200(env_id, oracle_wins):
+    assert np.mean(oracle_wins(env_id, ORACLE_EPISODES)) >= 0.99
 
 
 def test_pointing_away_fails_with_frustum():
