@@ -74,11 +74,25 @@ def test_margin_values():
     assert m[2] > 0
 
 
+def _brute_max_lower_envelope(num, den, t, rows=20):
+    """max over the grid ``t`` of min_k (num[:, k] - t den[:, k]), evaluated on the grid: a
+    running minimum over k, ``rows`` rows at a time (the same values as one (rows, t, k)
+    array, without its 2 GB temporary)."""
+    out = np.empty(len(num))
+    for i in range(0, len(num), rows):
+        n, d = num[i:i + rows], den[i:i + rows]
+        env = n[:, None, 0] - t[None] * d[:, None, 0]
+        for k in range(1, n.shape[1]):
+            np.minimum(env, n[:, None, k] - t[None] * d[:, None, k], out=env)
+        out[i:i + rows] = env.max(axis=1)
+    return out
+
+
 def test_lower_envelope_bruteforce():
     rng = np.random.default_rng(0)
     num, den = rng.normal(size=(200, 7)), rng.normal(size=(200, 7)) * 3
     t = np.linspace(0, 1, 200_001)
-    brute = np.max(np.min(num[:, None, :] - t[None, :, None] * den[:, None, :], axis=-1), axis=1)
+    brute = _brute_max_lower_envelope(num, den, t)
     assert np.allclose(_max_lower_envelope(num, den), brute, atol=1e-4)
 
 
