@@ -26,6 +26,16 @@ def _bracket():
     return make_body("bracket", trimesh.boolean.union(parts, engine="manifold"))
 
 
+def _poses(rotations, positions):
+    """(r * n, 4, 4) poses: every rotation (r, 3, 3) at every position (n, 3), one batch for
+    the pointwise check (one call instead of one per rotation)."""
+    R, P = np.asarray(rotations).reshape(-1, 3, 3), np.asarray(positions).reshape(-1, 3)
+    T = np.broadcast_to(np.eye(4), (len(R), len(P), 4, 4)).copy()
+    T[:, :, :3, :3] = R[:, None]
+    T[:, :, :3, 3] = P[None]
+    return T.reshape(-1, 4, 4)
+
+
 @pytest.fixture(scope="module")
 def pool():
     """Occluders, convex and non-convex; coacd runs once here, hypothesis moves them."""
@@ -90,11 +100,9 @@ def test_random_scenes_compute_and_samples_pass(pool, scene):
     for h in space.holes:
         far_from_holes &= np.abs(h.slack(P)) > 1e-3
     P = P[far_from_holes]
-    for Rm in space.rotations:
-        T = np.broadcast_to(np.eye(4), (len(P), 4, 4)).copy()
-        T[:, :3, :3], T[:, :3, 3] = Rm, P
-        chk = check_viewpoint(sensor, feats, T, kinematic_error=sensor.kinematic_error, bodies=bodies)
-        assert chk.ok.all(), {k: int((v < 0).sum()) for k, v in chk.margins.items()}
+    chk = check_viewpoint(sensor, feats, _poses(space.rotations, P), kinematic_error=sensor.kinematic_error,
+                          bodies=bodies)
+    assert chk.ok.all(), {k: int((v < 0).sum()) for k, v in chk.margins.items()}
 
 
 def test_degenerate_polytopes_are_handled():
@@ -204,8 +212,6 @@ def test_certified_ranges_with_devices_and_pieces_pass_everywhere(pieces_pool, s
         far_from_holes &= np.abs(h.slack(P)) > 1e-3
     P = P[far_from_holes]
     eulers = np.vstack([box.sample(12, np.random.default_rng(1)), box.lo, box.hi])
-    for Rm in world_rotations(feat.rotation, eulers):
-        T = np.broadcast_to(np.eye(4), (len(P), 4, 4)).copy()
-        T[:, :3, :3], T[:, :3, 3] = Rm, P
-        chk = check_viewpoint(sensor, [feat], T, kinematic_error=sensor.kinematic_error, bodies=bodies)
-        assert chk.ok.all(), {k: int((v < 0).sum()) for k, v in chk.margins.items()}
+    chk = check_viewpoint(sensor, [feat], _poses(world_rotations(feat.rotation, eulers), P),
+                          kinematic_error=sensor.kinematic_error, bodies=bodies)
+    assert chk.ok.all(), {k: int((v < 0).sum()) for k, v in chk.margins.items()}
