@@ -2,6 +2,7 @@
 puts this folder on ``sys.path``)."""
 from __future__ import annotations
 
+import json
 import time
 
 import numpy as np
@@ -35,3 +36,11 @@ def median_cpu_time(fn, repeat: int) -> float:
         fn()
         times.append(time.process_time() - t)
     return float(np.median(times))
+
+
+def write_json(path: str | None, figures: dict) -> None:
+    """Write a benchmark's figures to ``path`` as indented JSON (the ``--json`` option of every
+    script); nothing when ``path`` is None."""
+    if path:
+        with open(path, "w") as fh:
+            json.dump(figures, fh, indent=1)
