@@ -30,7 +30,7 @@ GROUPS = ("frustum", "depth", "kinematic", "incidence", "occlusion", "workspace"
 SCALES = {"frustum": 100.0, "depth": 100.0, "kinematic": 100.0, "incidence": 10.0, "occlusion": 20.0,
           "workspace": 100.0}
 
-__all__ = ["GROUPS", "SCALES", "Constraint", "AnalyticCheck", "group_of", "satisfied", "group_margins"]
+__all__ = ["GROUPS", "SCALES", "Constraint", "AnalyticCheck", "StoredOcclusionTest", "group_of", "satisfied", "group_margins"]
 
 
 def group_of(key: Constraint) -> str:
@@ -41,15 +41,40 @@ def group_of(key: Constraint) -> str:
     return key.group
 
 
-class AnalyticCheck:
-    """Analytic check of reference-device poses for a task's target features."""
+class StoredOcclusionTest(OcclusionTest):
+    """An :class:`~cspace_gym.spaces.occlusion_check.OcclusionTest` from the groups a task bank
+    stored (:mod:`envs.task_bank`): the carrying analysis of the build is not run again.
 
-    def __init__(self, scene, targets):
+    ``groups``: per (body, convex piece, clip) group ``(A (F, 3), b (F,), starts G (P, 3),
+    bounding sphere centre (3,), radius, carried)``, as the test built on the task's bodies
+    holds them (:attr:`OcclusionTest.groups` without the derived ``num = b - A g``, recomputed
+    here with the same expression, so the margins are bit-identical); ``buried``: a surface
+    point is buried in a body (hidden from everywhere)."""
+
+    def __init__(self, sensor, groups, buried: bool):
+        self.sensor, self.frame, self.devices = sensor, None, sensor.device_names
+        self.buried = bool(buried)
+        self.groups = [(A, b, G, b[None] - G @ A.T, c, float(r), bool(carried))
+                       for A, b, G, c, r, carried in groups]
+        self.carried = np.concatenate([np.full(len(g[2]), g[6]) for g in self.groups]) if self.groups \
+            else np.zeros(0, bool)
+
+
+class AnalyticCheck:
+    """Analytic check of reference-device poses for a task's target features.
+
+    ``occlusion``: the occlusion test when it is already known (a task bank's stored one,
+    :class:`StoredOcclusionTest`); by default it is built from the scene's object body and
+    occluders (the costly part of the construction: tens of milliseconds)."""
+
+    def __init__(self, scene, targets, occlusion: OcclusionTest | None = None):
         self.sensor = scene.sensor
         self.targets = list(targets)
         self.robot = scene.robot
-        bodies = [scene.object_body, *scene.occluders] if scene.object_body is not None else list(scene.occluders)
-        self.occlusion = OcclusionTest(self.sensor, self.targets, bodies)
+        if occlusion is None:
+            bodies = [scene.object_body, *scene.occluders] if scene.object_body is not None else list(scene.occluders)
+            occlusion = OcclusionTest(self.sensor, self.targets, bodies)
+        self.occlusion = occlusion
         self._shell = None
         if self.robot is not None and self.robot.workspace[0] == "shell":
             self._shell = ShellRegion.from_robot(self.robot)

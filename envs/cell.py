@@ -103,6 +103,7 @@ class Cell:
         self._box_pool: dict = {}           # size key -> parked body names
         self._parked: list = []             # (name, key) in parking order, oldest first
         self._box_count = 0
+        self._reserved = 0                  # boxes created ahead by reserve_boxes
         for f in scene.features:   # before the object: TinyRenderer draws in creation order
             self._add_feature(f)     # and the surface behind then fails the depth test early
         self._add_mesh("object", scene.object_body)
@@ -165,6 +166,27 @@ class Cell:
         self._add_mesh(name, body)
         return name
 
+    @staticmethod
+    def _box_key(half) -> tuple:
+        return tuple(np.round(np.asarray(half, float), 6).tolist())
+
+    def reserve_boxes(self, sizes) -> None:
+        """Create parked task boxes ahead, so that :meth:`set_task_boxes` only moves bodies:
+        ``sizes`` is ``[(half_extents_mm (3,), count)]`` (a task bank's
+        :meth:`envs.task_bank.TaskBank.box_counts`), ``count`` boxes of each size at least in the
+        cell. Reserved boxes count on top of :data:`PARK_MAX` (they are what the tasks of the
+        bank need, a bounded set)."""
+        for half, count in sizes:
+            key = self._box_key(half)
+            have = len(self._box_pool.get(key, ())) + sum(k == key for _, k in self._task_boxes)
+            for _ in range(int(count) - have):
+                self._box_count += 1
+                name = f"task{self._box_count}:reserved"
+                self.sim.create_box(name, np.asarray(half, float), _PARK, rgba=(0.3, 0.5, 0.8, 1.0))
+                self._box_pool.setdefault(key, []).append(name)
+                self._parked.append((name, key))
+                self._reserved += 1
+
     def set_task_boxes(self, boxes) -> None:
         """Make ``boxes`` the cell's task boxes, replacing those of the previous call.
 
@@ -183,7 +205,7 @@ class Cell:
             del self.feature_bodies[feat]
         self._task_boxes = []
         for label, half, pose, feat in boxes:
-            key = tuple(np.round(np.asarray(half, float), 6).tolist())
+            key = self._box_key(half)
             if active.get(key):                      # already in the cell: move it
                 name = active[key].pop()
                 self.sim.set_body_pose(name, pose)
@@ -204,7 +226,7 @@ class Cell:
                 self._box_pool.setdefault(key, []).append(name)
                 self._parked.append((name, key))
                 self.sim.set_body_pose(name, _PARK)
-        while len(self._parked) > PARK_MAX:           # bounded: drop the longest-parked
+        while len(self._parked) > PARK_MAX + self._reserved:    # bounded: drop the longest-parked
             name, key = self._parked.pop(0)
             self._box_pool[key].remove(name)
             self.sim.remove_body(name)

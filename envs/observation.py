@@ -54,7 +54,10 @@ def observation_space(sensor, obs_depth: bool) -> spaces.Dict:
 
 
 def task_part(task) -> dict:
-    """The task-dependent, step-independent part (computed once per reset)."""
+    """The task-dependent, step-independent part (computed once per reset; a task that carries
+    it, ``task.observed``, e.g. a task bank's, gives copies of that)."""
+    if task.observed is not None:
+        return {k: np.array(v, np.float32) for k, v in task.observed.items()}
     F = np.zeros((MAX_FEATURES, 13), np.float32)
     for i, f in enumerate(task.targets[:MAX_FEATURES]):
         R = f.rotation

@@ -5,17 +5,25 @@ task without drawing or measuring it again: the features, the box occluders, the
 bounds (tilt cone, alpha_z range), the seed of its statistics, the statistics of
 :func:`envs.tasks.task_statistics` (random one-step success p with its standard error and sample
 count, C-space volume, reachable share, whether the textbook viewpoint is valid) and the
-reachable valid actions found. The analytic check of a task (:class:`envs.analytic.AnalyticCheck`)
-is rebuilt from those parts the first time the task is drawn (about 1.5 ms) and kept with the
-task for the rest of the process.
+reachable valid actions found; and what the analytic check (:class:`envs.analytic.AnalyticCheck`)
+and the observation need that is costly to derive: the occlusion test's groups (the facets,
+segment starts, bounding spheres of every (surface point, convex piece) pair after the carrying
+analysis, :class:`envs.analytic.StoredOcclusionTest`), the action frame and the observation's
+task part. So drawing a task builds no mesh and runs no carrying analysis: its check is the
+stored arrays plus the view margins of its features (:meth:`TaskBank.task`, a
+:class:`StoredTask`); the trimesh bodies of its occluders and feature patches are built only
+when something asks for ``task.scene`` (the scene camera, the oracle).
 
 File format (``.npz``, read with ``allow_pickle=False``)
     A zip of ``.npy`` arrays written with a fixed member order and zip timestamp (so the same
     build gives the same bytes): ``format_version`` (int, :data:`FORMAT_VERSION`), ``meta`` (a
-    JSON string: family, seed, base scene, Monte-Carlo policy, level bounds, split rule) and one
+    JSON string: family, seed, base scene, Monte-Carlo policy, level bounds, split rule), one
     array per field of :data:`FIELDS`, first axis the task index (features padded to 3,
-    occluders to 4). A file of another version, a truncated or corrupt file, or a file missing
-    a field is one ``ValueError`` naming the file and the reason.
+    occluders to 4), and the occlusion groups of every task one after the other
+    (:data:`RAGGED`: ``n_groups`` per task, then per group its facet and start-point counts,
+    whose rows follow in ``facet_A`` / ``facet_b`` / ``point_G``). A file of another version,
+    a truncated or corrupt file, a file missing a field or with inconsistent counts is one
+    ``ValueError`` naming the file and the reason.
 
 Building (:func:`build_bank`)
     Task i is drawn from ``np.random.default_rng(SeedSequence([seed, i, attempt]))`` (attempt
@@ -44,7 +52,10 @@ Default bank (:func:`default_bank`)
     Built on first use into the user cache directory (``$CSPACE_GYM_CACHE``, else
     ``$XDG_CACHE_HOME/cspace-gym``, else ``~/.cache/cspace-gym``), family ``graded``,
     :data:`DEFAULT_N` tasks (``$CSPACE_GYM_DEFAULT_N`` overrides: the test suite uses a small
-    one), seed 0, with a progress bar; a lock file serialises concurrent first uses.
+    one), seed 0, with a progress bar; a lock file serialises concurrent first uses. A default
+    bank of format version 1 of the same generator, family, size and seed in the cache is
+    upgraded instead (:func:`envs.task_build.upgrade_bank`: the same bytes as a build, about a
+    tenth of the time).
     ``cspace-gym tasks build --default --workers 2`` builds it ahead, on both cores. Measured build time: see the README (task bank section).
 """
 from __future__ import annotations
@@ -55,16 +66,22 @@ import json
 import os
 import sys
 import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from cspace_gym.feature import Feature
 
+from .action import ActionMap
+from .analytic import AnalyticCheck, StoredOcclusionTest
 from .npz_file import write_npz
-from .tasks import FAMILIES, REACH_SAMPLES, Task, base_scene, task_from_parts
+from .observation import MAX_FEATURES, MAX_OCCLUDERS
+from .tasks import FAMILIES, REACH_SAMPLES, Task, base_scene, task_from_parts, task_scene
 
-FORMAT_VERSION = 1
+#: Version 2 stores the occlusion groups, the action frame and the observation part (version 1
+#: rebuilt the analytic check of a task on its first draw: tens of milliseconds).
+FORMAT_VERSION = 2
 #: Bumped whenever the generator or the statistics change what a given (family, seed) produces.
 GENERATOR_VERSION = 2
 LEVELS = ("easy", "medium", "hard")
@@ -102,6 +119,18 @@ FIELDS = {
     "cspace_volume_mm3": ("float64", ()), "reachable_share": ("float64", ()), "reach_tested": ("int64", ()),
     "textbook_ok": ("bool", ()), "level": ("int64", ()), "split": ("int64", ()),
     "n_valid": ("int64", ()), "valid_actions": ("float64", (REACH_SAMPLES, 6)),
+    "action_frame": ("float64", (4, 4)), "occ_buried": ("bool", ()), "n_groups": ("int64", ()),
+    "obs_features": ("float32", (MAX_FEATURES * 13,)), "obs_occluders": ("float32", (MAX_OCCLUDERS * 5,)),
+    "obs_bounds": ("float32", (2,)), "patch_half": ("float64", (MAX_F, 3)), "patch_pose": ("float64", (MAX_F, 4, 4)),
+}
+#: The occlusion groups of all tasks, task after task (ragged): name -> (dtype, shape after the
+#: first axis, what the first axis counts).
+RAGGED = {
+    "group_facets": ("int64", (), "group"), "group_points": ("int64", (), "group"),
+    "group_carried": ("bool", (), "group"), "group_centre": ("float64", (3,), "group"),
+    "group_radius": ("float64", (), "group"),
+    "facet_A": ("float64", (3,), "facet"), "facet_b": ("float64", (), "facet"),
+    "point_G": ("float64", (3,), "point"),
 }
 
 
@@ -143,6 +172,11 @@ class TaskBank:
         self.n = int(len(arrays["p"]))
         self._tasks: dict[int, Task] = {}
         self._base = None
+        self._tilted: dict = {}
+        starts = (lambda counts: np.concatenate([[0], np.cumsum(counts)]).astype(np.int64))
+        self._group_start = starts(arrays["n_groups"])          # (n + 1,) first group of task i
+        self._facet_start = starts(arrays["group_facets"])      # (groups + 1,)
+        self._point_start = starts(arrays["group_points"])
         self.digest = hashlib.sha256(json.dumps(meta, sort_keys=True).encode()
                                      + arrays["p"].tobytes() + arrays["mc_seed"].tobytes()).hexdigest()[:16]
 
@@ -192,10 +226,60 @@ class TaskBank:
                       for j in range(int(a["n_features"][i])))
         occ = [(a["occluder_size"][i, j], a["occluder_pose"][i, j]) for j in range(int(a["n_occluders"][i]))]
         fam = self.meta["families"][int(a["family"][i])]
-        task = task_from_parts(self.base(), feats, occ, float(a["tilt"][i]), float(a["alpha_range"][i]),
-                               int(a["mc_seed"][i]), fam, key=("bank", self.digest, i))
+        tilt, alpha, key = float(a["tilt"][i]), float(a["alpha_range"][i]), ("bank", self.digest, i)
+        if tilt not in self._tilted:      # the base scene with the tilt cone: one per tilt value
+            self._tilted[tilt] = task_scene(self.base(), (), tilt)
+        scene = replace(self._tilted[tilt], features=feats)    # = task_scene(base, feats, tilt); no bodies
+        ref = scene.sensor.device(scene.sensor.reference).frustum
+        amap = ActionMap(a["action_frame"][i], ref.near, ref.far, tilt, alpha)
+        boxes = [(f"occluder:o{k + 1}", np.asarray(ext, float) / 2, np.asarray(T, float), None)
+                 for k, (ext, T) in enumerate(occ)]
+        boxes += [(f"feature:{f.name}", a["patch_half"][i, j], a["patch_pose"][i, j], f.name)
+                  for j, f in enumerate(feats)]
+        check = AnalyticCheck(scene, feats, occlusion=StoredOcclusionTest(scene.sensor, self.groups(i),
+                                                                          bool(a["occ_buried"][i])))
+        observed = {"features": a["obs_features"][i], "occluders": a["obs_occluders"][i],
+                    "orientation_bounds": a["obs_bounds"][i]}
+        task = StoredTask(lambda: task_from_parts(self.base(), feats, occ, tilt, alpha, int(a["mc_seed"][i]),
+                                                  fam, key=key),
+                          kind="randomised", scene=None, targets=feats, action_map=amap, key=key,
+                          mc_seed=int(a["mc_seed"][i]), boxes=tuple(boxes), family=fam, _check=check,
+                          observed=observed)
         task.stats = self.stats(i)
         return task
+
+    def prepare(self, indices) -> None:
+        """Build (and cache) the tasks ``indices`` now, so that drawing them later costs no
+        construction (an env prepares its pool when it is made: a few ms per task)."""
+        for i in np.asarray(indices, int):
+            self.task(i)
+
+    def box_counts(self, indices) -> list:
+        """``[(half extents (3,) mm, count)]``: every box size the tasks ``indices`` put into the
+        cell (occluders and feature patches), with the most boxes of that size one task needs
+        (what :meth:`envs.cell.Cell.reserve_boxes` creates ahead)."""
+        a, need = self.arrays, {}
+        for i in np.asarray(indices, int):
+            halves = [a["occluder_size"][i, j] / 2 for j in range(int(a["n_occluders"][i]))]
+            halves += [a["patch_half"][i, j] for j in range(int(a["n_features"][i]))]
+            count: dict = {}
+            for h in halves:
+                k = tuple(np.round(h, 6).tolist())
+                count[k] = count.get(k, 0) + 1
+            for k, c in count.items():
+                need[k] = max(need.get(k, 0), c)
+        return [(np.array(k), c) for k, c in sorted(need.items())]
+
+    def groups(self, i: int) -> list:
+        """The stored occlusion groups of task i: ``(A (F, 3), b (F,), G (P, 3), centre (3,),
+        radius, carried)`` each (:class:`envs.analytic.StoredOcclusionTest`)."""
+        a, out = self.arrays, []
+        for g in range(self._group_start[i], self._group_start[i + 1]):
+            f0, f1 = self._facet_start[g], self._facet_start[g + 1]
+            p0, p1 = self._point_start[g], self._point_start[g + 1]
+            out.append((a["facet_A"][f0:f1], a["facet_b"][f0:f1], a["point_G"][p0:p1], a["group_centre"][g],
+                        float(a["group_radius"][g]), bool(a["group_carried"][g])))
+        return out
 
     def stats(self, i: int) -> dict:
         """The stored statistics of task i (the keys of :func:`envs.tasks.task_statistics`)."""
@@ -225,7 +309,7 @@ class TaskBank:
         """Write the bank (atomically: a temporary file renamed into place)."""
         members = {"format_version": np.array(FORMAT_VERSION, np.int64),
                    "meta": np.array(json.dumps(self.meta, sort_keys=True))}
-        members.update({k: np.ascontiguousarray(self.arrays[k]) for k in FIELDS})
+        members.update({k: np.ascontiguousarray(self.arrays[k]) for k in (*FIELDS, *RAGGED)})
         return write_npz(path, members)
 
     @classmethod
@@ -245,10 +329,10 @@ class TaskBank:
                     raise ValueError(f"{where}: format version {version}, this cspace-gym reads version "
                                      f"{FORMAT_VERSION}; rebuild it with `cspace-gym tasks build`")
                 meta = json.loads(str(z["meta"]))
-                missing = sorted(set(FIELDS) - names)
+                missing = sorted((set(FIELDS) | set(RAGGED)) - names)
                 if missing:
                     raise ValueError(f"{where}: missing fields {missing}")
-                arrays = {k: z[k] for k in FIELDS}
+                arrays = {k: z[k] for k in (*FIELDS, *RAGGED)}
         except ValueError:
             raise
         except (zipfile.BadZipFile, OSError, EOFError, KeyError, json.JSONDecodeError) as exc:
@@ -261,7 +345,56 @@ class TaskBank:
                                  f"expected {dtype} {(n, *shape)}")
         if n == 0:
             raise ValueError(f"{where}: holds no tasks")
+        _check_ragged(where, arrays)
         return cls(arrays, meta, str(path))
+
+
+def _check_ragged(where: str, arrays: dict) -> None:
+    """The ragged occlusion groups (:data:`RAGGED`) are consistent with their counts."""
+    lengths = {"group": int(arrays["n_groups"].sum()), "facet": int(arrays["group_facets"].sum()),
+               "point": int(arrays["group_points"].sum())}
+    for k in ("n_groups", "group_facets", "group_points"):
+        if (arrays[k] < 0).any():
+            raise ValueError(f"{where}: field {k} has negative counts")
+    for k, (dtype, shape, axis) in RAGGED.items():
+        arr = arrays[k]
+        if arr.dtype != np.dtype(dtype) or arr.shape != (lengths[axis], *shape):
+            raise ValueError(f"{where}: field {k} has dtype {arr.dtype} shape {arr.shape}, expected {dtype} "
+                             f"{(lengths[axis], *shape)} (one row per {axis} of the counts)")
+
+
+class StoredTask(Task):
+    """A task of a bank (:meth:`TaskBank.task`): its check, action map, boxes and observation
+    part come from the file. The scene's occluder bodies and the feature patches the check
+    sees (``scene`` / ``check_bodies``: trimesh meshes, validated, tens of milliseconds) are
+    built by ``build`` (:func:`envs.tasks.task_from_parts` of the stored parts) on first access."""
+
+    def __init__(self, build, **fields):
+        self._build, self._full = build, None
+        super().__init__(**fields)
+
+    def _built(self) -> Task:
+        if self._full is None:
+            self._full = self._build()
+        return self._full
+
+    @property
+    def scene(self):
+        return self._built().scene
+
+    @scene.setter
+    def scene(self, value) -> None:      # the dataclass constructor's; the scene is built lazily
+        if value is not None:
+            raise ValueError("StoredTask builds its scene from the stored parts")
+
+    @property
+    def check_bodies(self) -> tuple:
+        return self._built().check_bodies
+
+    @check_bodies.setter
+    def check_bodies(self, value) -> None:
+        if value:
+            raise ValueError("StoredTask builds its check bodies from the stored parts")
 
 
 # ---------------------------------------------------------------------------- default bank
@@ -275,9 +408,10 @@ def default_size() -> int:
     return int(raw)
 
 
-def default_bank_path(family: str = DEFAULT_FAMILY, n: int | None = None, seed: int = DEFAULT_SEED) -> Path:
+def default_bank_path(family: str = DEFAULT_FAMILY, n: int | None = None, seed: int = DEFAULT_SEED,
+                      format_version: int = FORMAT_VERSION) -> Path:
     n = default_size() if n is None else n
-    return cache_dir() / f"bank-f{FORMAT_VERSION}-g{GENERATOR_VERSION}-{family}-n{n}-seed{seed}.npz"
+    return cache_dir() / f"bank-f{format_version}-g{GENERATOR_VERSION}-{family}-n{n}-seed{seed}.npz"
 
 
 def default_bank(family: str = DEFAULT_FAMILY, n: int | None = None, seed: int = DEFAULT_SEED,
@@ -290,6 +424,11 @@ def default_bank(family: str = DEFAULT_FAMILY, n: int | None = None, seed: int =
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path.with_suffix(".lock"), "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)          # another process may be building it
+        old = default_bank_path(family, n, seed, format_version=1)
+        if not path.is_file() and old.is_file():     # same tasks, older format: add the derived fields
+            print(f"cspace-gym: upgrading the default task bank {old} to format version {FORMAT_VERSION} "
+                  f"into {path}; this happens once", file=sys.stderr)
+            upgrade_bank(old, progress=progress).save(path)
         if not path.is_file():
             print(f"cspace-gym: building the default task bank ({n} {family} tasks, seed {seed}) into {path}; "
                   "this happens once", file=sys.stderr)
@@ -309,4 +448,4 @@ def resolve_bank(tasks) -> TaskBank:
 
 
 # the build lives in envs/task_build.py (imported last: it uses the names above)
-from .task_build import build_bank  # noqa: E402
+from .task_build import build_bank, upgrade_bank  # noqa: E402

@@ -10,9 +10,10 @@ import time
 
 import numpy as np
 
+from .observation import task_part
 from .task_bank import (DEFAULT_FAMILY, DEFAULT_N, FAMILY_NAMES, FIELDS, GENERATOR_VERSION, GRADED, LEVEL_BOUNDS, LEVELS, MAX_ATTEMPTS,
-                        MC_SAMPLES, MC_SAMPLES_FINE, SPLIT_CUTS, SPLITS, KIND_CODES, BUILD_CHUNK, TaskBank, check_choice,
-                        level_of, split_of)
+                        MAX_F, MC_SAMPLES, MC_SAMPLES_FINE, RAGGED, SPLIT_CUTS, SPLITS, KIND_CODES, BUILD_CHUNK, TaskBank,
+                        check_choice, level_of, split_of)
 from .tasks import FAMILIES, Task, base_scene, randomised_task, task_statistics
 
 
@@ -60,12 +61,14 @@ def build_bank(family: str = DEFAULT_FAMILY, n: int = DEFAULT_N, seed: int = 0, 
     else:
         results = (_build_chunk(family, int(seed), scene, c) for c in chunks)
     done = 0
+    ragged = [None] * n
     try:
         with _progress(n, progress, f"tasks build {family}") as bar:
             for rows in results:
-                for i, row in rows:
+                for i, row, rag in rows:
                     for k, v in row.items():
                         arrays[k][i] = v
+                    ragged[i] = rag
                 done += len(rows)
                 bar.update(len(rows))
                 if time_budget_s is not None and time.perf_counter() - t0 > time_budget_s and done < n:
@@ -74,6 +77,9 @@ def build_bank(family: str = DEFAULT_FAMILY, n: int = DEFAULT_N, seed: int = 0, 
     finally:
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
+    for k, (dtype, shape, _) in RAGGED.items():        # task after task, in index order
+        parts = [np.asarray(r[k], dtype).reshape(-1, *shape) for r in ragged]
+        arrays[k] = np.concatenate(parts) if parts else np.zeros((0, *shape), dtype)
     meta = {"family": family, "seed": int(seed), "base_scene": scene, "families": list(FAMILIES),
             "graded": [list(g) for g in GRADED] if family == "graded" else None,
             "mc_samples": MC_SAMPLES, "mc_samples_fine": MC_SAMPLES_FINE, "level_bounds": list(LEVEL_BOUNDS),
@@ -112,7 +118,7 @@ def _build_chunk(family: str, seed: int, scene: str, indices: list) -> list:
                     break
             else:
                 raise RuntimeError(f"tasks build: task {i} unsolvable in {MAX_ATTEMPTS} draws")
-            out.append((i, _row(task, st, attempt, fams.index(fam), split_of(seed, i))))
+            out.append((i, _row(task, st, attempt, fams.index(fam), split_of(seed, i)), _ragged(task)))
     except Exception as exc:     # one picklable error that names the task (worker processes)
         raise RuntimeError(f"tasks build: task {i}: {type(exc).__name__}: {exc}") from None
     finally:
@@ -144,4 +150,75 @@ def _row(task: Task, st: dict, attempt: int, fam: int, split: str) -> dict:
     v = np.asarray(st["valid_actions"], float).reshape(-1, 6)
     r["n_valid"] = len(v)
     r["valid_actions"][:len(v)] = v
+    r.update(_derived(task))
     return r
+
+
+#: Fields of :data:`FIELDS` derived from a task's parts (new in format version 2).
+DERIVED = ("action_frame", "occ_buried", "n_groups", "obs_features", "obs_occluders", "obs_bounds", "patch_half",
+           "patch_pose")
+
+
+def _derived(task: Task) -> dict:
+    """The :data:`DERIVED` values of one task (its action frame, occlusion test, observation part)."""
+    occ = task.check.occlusion
+    obs = task_part(task)
+    patches = {b[3]: b for b in task.boxes if b[3] is not None}     # feature name -> its patch box
+    half, pose = np.zeros((MAX_F, 3)), np.zeros((MAX_F, 4, 4))
+    for j, f in enumerate(task.targets):
+        half[j], pose[j] = patches[f.name][1], patches[f.name][2]
+    return {"action_frame": task.action_map.frame, "occ_buried": occ.buried, "n_groups": len(occ.groups),
+            "obs_features": obs["features"], "obs_occluders": obs["occluders"], "obs_bounds": obs["orientation_bounds"],
+            "patch_half": half, "patch_pose": pose}
+
+
+def _ragged(task: Task) -> dict:
+    """The :data:`RAGGED` rows of one task: its occlusion test's groups, in order."""
+    groups = task.check.occlusion.groups
+    return {"group_facets": [len(g[1]) for g in groups], "group_points": [len(g[2]) for g in groups],
+            "group_carried": [g[6] for g in groups], "group_centre": [g[4] for g in groups],
+            "group_radius": [g[5] for g in groups], "facet_A": np.vstack([g[0] for g in groups]) if groups else [],
+            "facet_b": np.concatenate([g[1] for g in groups]) if groups else [],
+            "point_G": np.vstack([g[2] for g in groups]) if groups else []}
+
+
+def upgrade_bank(path, progress: bool = True) -> TaskBank:
+    """A bank of format version 1 (no stored occlusion groups, action frames or observation
+    parts) brought to the current format: the derived fields are computed from each task's
+    stored parts, exactly as a build computes them, so the result has the same bytes as a
+    fresh build of the same family, size and seed (tested), at a fraction of its cost (no
+    Monte-Carlo statistics). One ``ValueError`` naming the file when it is not a version-1 bank."""
+    import json
+    import zipfile
+    from pathlib import Path
+
+    path = Path(path)
+    where = f"task bank {path}"
+    old = [k for k in FIELDS if k not in DERIVED]
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if "format_version" not in z.files or int(z["format_version"]) != 1:
+                raise ValueError(f"{where}: not a task bank of format version 1")
+            missing = sorted(set(old) - set(z.files))
+            if missing:
+                raise ValueError(f"{where}: missing fields {missing}")
+            meta = json.loads(str(z["meta"]))
+            v1 = {k: z[k] for k in old}
+    except (zipfile.BadZipFile, OSError, EOFError, KeyError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{where}: truncated or corrupt file ({type(exc).__name__}: {exc})") from None
+    n = len(v1["p"])
+    arrays = {**{k: np.zeros((n, *shape), dtype) for k, (dtype, shape) in FIELDS.items()}, **v1}
+    arrays.update({k: np.zeros((0, *shape), dtype) for k, (dtype, shape, _) in RAGGED.items()})
+    arrays["n_groups"][:] = 0
+    parts = TaskBank(arrays, meta, str(path))           # rebuilds each task from its parts
+    ragged = []
+    with _progress(n, progress, "tasks upgrade") as bar:
+        for i in range(n):
+            task = parts.task(i)._built()
+            for k, v in _derived(task).items():
+                arrays[k][i] = v
+            ragged.append(_ragged(task))
+            bar.update(1)
+    for k, (dtype, shape, _) in RAGGED.items():
+        arrays[k] = np.concatenate([np.asarray(r[k], dtype).reshape(-1, *shape) for r in ragged])
+    return TaskBank(arrays, meta, str(path))

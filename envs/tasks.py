@@ -109,7 +109,8 @@ class Task:
     occluders beyond the scene's (the feature patches of several features: each patch is a
     real body in the cell and can hide another feature's points; a feature's own patch never
     hides it, by the carrying rule of the occlusion test); ``key``: identifies a fixed task (its check
-    and statistics are cached by the env); ``mc_seed``: seeds the statistics."""
+    and statistics are cached by the env); ``mc_seed``: seeds the statistics; ``observed``: the
+    observation's task part when stored with the task (task banks)."""
 
     kind: str
     scene: object
@@ -122,6 +123,9 @@ class Task:
     family: str | None = None
     check_bodies: tuple = ()
     _check: AnalyticCheck | None = field(default=None, repr=False)
+    #: The observation's task part (:func:`envs.observation.task_part`) when it is stored with
+    #: the task (task banks, :mod:`envs.task_bank`), else None (computed from the task).
+    observed: dict | None = field(default=None, repr=False)
 
     @property
     def check(self) -> AnalyticCheck:
@@ -183,7 +187,7 @@ def _box_body(body, centre, yaw):
     return body.transformed(T), T
 
 
-def _task_scene(base, feats, tilt: float):
+def task_scene(base, feats, tilt: float):
     """The task's scene: ``base`` with the task's features and the reference device's maximal
     incidence set to the tilt cone ``tilt`` (no occluders yet)."""
     ref = base.sensor.reference
@@ -221,7 +225,7 @@ def task_from_parts(base, features, occluders, tilt: float, alpha_range: float, 
         The action's tilt cone (= the reference device's maximal incidence) and alpha_z range, deg.
     """
     feats = tuple(features)
-    scene = _task_scene(base, feats, float(tilt))
+    scene = task_scene(base, feats, float(tilt))
     amap = make_action_map(scene, feats, float(alpha_range))
     occ, boxes = [], []
     for k, (ext, T) in enumerate(occluders):
@@ -249,7 +253,7 @@ def randomised_task(base, rng: np.random.Generator, multi: bool = False, family:
     feats = tuple(_feature(rng, f"g{i + 1}", obj) for i in range(n_feat))
     tilt = float(rng.choice(TILTS))
     alpha = float(rng.choice(ALPHA_RANGES))
-    scene = _task_scene(base, feats, tilt)
+    scene = task_scene(base, feats, tilt)
     sensor = scene.sensor
     amap = make_action_map(scene, feats, alpha)
     T0 = amap.pose(np.zeros(6))

@@ -182,6 +182,9 @@ class ViewpointSearchEnv(gym.Env):
 
         cell_scene = self.base if self.task_kind == "fixed" else replace(self.base, features=(), occluders=())
         self.cell = Cell(cell_scene)
+        if self.bank is not None:         # the pool's tasks and every box size they need, made once here
+            self.bank.prepare(self._pool)
+            self.cell.reserve_boxes(self.bank.box_counts(self._pool))
         self.renderer = RenderCheck(self.cell)
         self._home = self.cell.q.copy()
 

@@ -60,7 +60,7 @@ def test_bad_files_are_one_clear_error(bank, tmp_path):
     with zipfile.ZipFile(tmp_path / "v99.npz", "w") as z:
         for n, b in members.items():
             z.writestr(n, b)
-    with pytest.raises(ValueError, match=r"v99\.npz: format version 99, this cspace-gym reads version 1"):
+    with pytest.raises(ValueError, match=r"v99\.npz: format version 99, this cspace-gym reads version 2"):
         TaskBank.load(tmp_path / "v99.npz")
     del bad["p"]
     with zipfile.ZipFile(tmp_path / "v.npz") as z:
@@ -232,3 +232,48 @@ def test_cli_build_and_info(tmp_path, capsys):
     assert "family must be one of" in capsys.readouterr().err
     with pytest.raises(ValueError, match="no tasks in split 'test' and level 'easy'"):
         gym.make("CSpaceGym/ViewpointSearchEasy-v0", tasks=str(out), split="test")
+
+
+def test_stored_check_is_the_built_check(bank):
+    """A drawn bank task runs no carrying analysis and builds no mesh: its analytic check
+    (stored occlusion groups), action map, boxes and observation part are those of the task
+    rebuilt from its parts with the bodies (the lazy ``scene``), exactly."""
+    from envs.observation import task_part
+    from envs.task_bank import StoredTask
+
+    rng = np.random.default_rng(3)
+    for i in (0, 5, 11, 17):
+        t = tb.TaskBank(bank.arrays, bank.meta).task(i)
+        assert isinstance(t, StoredTask) and t._full is None            # nothing built yet
+        full = t._built()
+        P = t.action_map.poses(full.action_map.sample(300, rng))
+        m_stored, m_full = t.check.margins(P), full.check.margins(P)
+        assert list(m_stored) == list(m_full)
+        for k in m_full:
+            np.testing.assert_array_equal(m_stored[k], m_full[k], err_msg=str(k))
+        np.testing.assert_array_equal(t.check.ok(P), full.check.ok(P))
+        np.testing.assert_array_equal(t.action_map.frame, full.action_map.frame)
+        assert [(b[0], b[3]) for b in t.boxes] == [(b[0], b[3]) for b in full.boxes]
+        for b, c in zip(t.boxes, full.boxes):
+            np.testing.assert_array_equal(b[1], c[1])
+            np.testing.assert_array_equal(b[2], c[2])
+        obs = task_part(full)
+        assert all(np.array_equal(t.observed[k], obs[k]) for k in obs)
+        assert t.scene is full.scene and t.check_bodies == full.check_bodies
+
+
+def test_version_1_bank_upgrades_to_the_same_bytes(bank, tmp_path):
+    """A format-1 file (no stored check) is upgraded to exactly the bytes of a build."""
+    from envs.npz_file import write_npz
+    from envs.task_build import DERIVED, upgrade_bank
+
+    n = 4
+    small = build_bank("graded", n, 0, progress=False).save(tmp_path / "v2.npz")
+    members = {"format_version": np.array(1, np.int64), "meta": np.array(json.dumps(bank.meta, sort_keys=True))}
+    members.update({k: bank.arrays[k][:n] for k in tb.FIELDS if k not in DERIVED})
+    write_npz(tmp_path / "v1.npz", members)
+    with pytest.raises(ValueError, match="format version 1"):
+        TaskBank.load(tmp_path / "v1.npz")
+    assert sha(upgrade_bank(tmp_path / "v1.npz", progress=False).save(tmp_path / "up.npz")) == sha(small)
+    with pytest.raises(ValueError, match=r"v2\.npz: not a task bank of format version 1"):
+        upgrade_bank(small, progress=False)
