@@ -271,8 +271,23 @@ class BatchCheck:
                 r.append(np.ones(1))
             k += len(G[-1])
         A = np.concatenate(A)
-        a["rag_Axyz"] = [np.ascontiguousarray(A[..., j]) for j in range(3)]      # (P, Fc) each
-        a["rag_num"] = np.concatenate(num)
+        # facets first, (Fc, P): the envelope reduces over facets, and gathering the columns of
+        # the hit pairs gives (Fc, k) arrays with no transposed copy
+        a["rag_AxyzT"] = [np.ascontiguousarray(A[..., j].T) for j in range(3)]   # (Fc, P) each
+        num = np.concatenate(num)
+        a["rag_numT"] = np.ascontiguousarray(num.T)                                # (Fc, P)
+        # the envelope at t = 0: its value m0 (pose-independent) and the facets active there
+        # (num == m0; ties padded by repetition): when none of them rises along the segment
+        # (A_f . d >= 0 for the fastest-falling), the maximum is m0 (envelope_max's first test)
+        m0 = num.min(axis=1)
+        act = num <= m0[:, None]
+        act[:, 1:] &= ~(np.all(A[:, 1:] == A[:, :-1], axis=2) & (num[:, 1:] == num[:, :-1]))   # padding repeats
+        order = np.argsort(~act, axis=1, kind="stable")                   # active facets first
+        n_act = act.sum(axis=1)
+        T = int(n_act.max()) if len(n_act) else 1
+        cols = order[np.arange(len(num))[:, None], np.minimum(np.arange(T)[None], n_act[:, None] - 1)]
+        a["rag_m0"] = m0
+        a["rag_actT"] = [np.ascontiguousarray(np.take_along_axis(A[..., j], cols, axis=1).T) for j in range(3)]
         a["rag_G"] = np.ascontiguousarray(np.concatenate(G).T)                    # (3, P)
         a["rag_w"] = np.ascontiguousarray(np.concatenate(w).T)[:, :, None]        # (3, P, 1)
         a["rag_r"] = np.concatenate(r)[:, None]
@@ -347,25 +362,56 @@ class BatchCheck:
     def _occlusion(self, a: dict, o: np.ndarray) -> np.ndarray:
         """(N, D) occlusion margins (see the module doc). Pairs of all slots in one ragged list,
         components first: (3, P, D)."""
-        oc = np.moveaxis(o, -1, 0)[:, a["rag_slot"]]              # (3, P, D) device origins per pair
-        d = oc - a["rag_G"][:, :, None]                           # segments g -> o
+        D = o.shape[1]
+        buf = self._buffers(a, D)                                  # work arrays reused step to step
+        d, dd, t, x = buf["d"], buf["dd"], buf["t"], buf["x"]
+        np.take(np.ascontiguousarray(np.moveaxis(o, -1, 0)), a["rag_slot"], axis=1, out=d)   # (3, P, D) origins
+        d -= a["rag_G"][:, :, None]                               # segments g -> o
         w = a["rag_w"]                                            # sphere centre - g
-        dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-        t = np.clip((d[0] * w[0] + d[1] * w[1] + d[2] * w[2]) / np.maximum(dd, 1e-300), 0.0, 1.0)
-        q0, q1, q2 = t * d[0] - w[0], t * d[1] - w[1], t * d[2] - w[2]
-        seg = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2) - a["rag_r"]  # (P, D) clearance from the sphere
-        D = seg.shape[1]
+        np.multiply(d[0], d[0], out=dd)                           # dd = |d|^2
+        dd += np.multiply(d[1], d[1], out=x)
+        dd += np.multiply(d[2], d[2], out=x)
+        np.multiply(d[0], w[0], out=t)                            # t = clip(d . w / |d|^2, 0, 1)
+        t += np.multiply(d[1], w[1], out=x)
+        t += np.multiply(d[2], w[2], out=x)
+        t /= np.maximum(dd, 1e-300, out=dd)
+        np.clip(t, 0.0, 1.0, out=t)
+        seg = np.zeros_like(dd)                                   # |t d - w| - r: clearance from the sphere
+        for j in range(3):
+            np.multiply(t, d[j], out=x)
+            x -= w[j]
+            seg += np.multiply(x, x, out=x)
+        np.sqrt(seg, out=seg)
+        seg -= a["rag_r"]                                         # (P, D)
         idx = np.flatnonzero(seg <= 0)                        # segments that meet their sphere
         if len(idx):
             pair = idx // D
-            dx, dy, dz = (np.take(d[j].reshape(-1), idx)[:, None] for j in range(3))
-            Ax, Ay, Az = (np.take(x, pair, axis=0) for x in a["rag_Axyz"])     # (k, Fc) each
-            den = Ax * dx + Ay * dy + Az * dz
-            seg.reshape(-1)[idx] = -envelope_max(np.take(a["rag_num"], pair, axis=0).T, den.T)
+            dx, dy, dz = (np.take(d[j].reshape(-1), idx) for j in range(3))
+            Ax, Ay, Az = (np.take(x, pair, axis=1) for x in a["rag_actT"])      # (T, k) active facets
+            d_act = (Ax * dx + Ay * dy + Az * dz).max(axis=0)
+            out = np.take(a["rag_m0"], pair)
+            rise = np.flatnonzero(d_act < 0)          # the envelope rises from t = 0: walk it
+            if len(rise):
+                pr = pair[rise]
+                Ax, Ay, Az = (np.take(x, pr, axis=1) for x in a["rag_AxyzT"])  # (Fc, k') each
+                den = Ax * dx[rise] + Ay * dy[rise] + Az * dz[rise]
+                out[rise] = envelope_max(np.take(a["rag_numT"], pr, axis=1), den)
+            seg.reshape(-1)[idx] = -out
         m = np.minimum.reduceat(seg, a["rag_start"], axis=0)     # (N, D): min over each slot's pairs
         m[a["no_pairs"]] = np.inf
         m[a["buried"]] = -np.inf
         return m
+
+    @staticmethod
+    def _buffers(a: dict, D: int) -> dict:
+        """Work arrays of :meth:`_occlusion` for the current ragged pairs (P of them), kept in
+        the packed arrays (rebuilt with them): no large temporary is allocated per step."""
+        P = len(a["rag_m0"])
+        if a.get("buf_shape") != (P, D):
+            a["buf_shape"] = (P, D)
+            a["buf"] = {"d": np.empty((3, P, D)), "dd": np.empty((P, D)), "t": np.empty((P, D)),
+                        "x": np.empty((P, D))}
+        return a["buf"]
 
     def _workspace(self, P: np.ndarray) -> np.ndarray:
         out = np.empty(self.n)
