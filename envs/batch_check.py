@@ -391,12 +391,25 @@ class BatchCheck:
             d_act = (Ax * dx + Ay * dy + Az * dz).max(axis=0)
             out = np.take(a["rag_m0"], pair)
             rise = np.flatnonzero(d_act < 0)          # the envelope rises from t = 0: walk it
+            flat = seg.reshape(-1)
+            flat[idx] = -out
             if len(rise):
                 pr = pair[rise]
                 Ax, Ay, Az = (np.take(x, pr, axis=1) for x in a["rag_AxyzT"])  # (Fc, k') each
                 den = Ax * dx[rise] + Ay * dy[rise] + Az * dz[rise]
-                out[rise] = envelope_max(np.take(a["rag_numT"], pr, axis=1), den)
-            seg.reshape(-1)[idx] = -out
+                num = np.take(a["rag_numT"], pr, axis=1)
+                # only the slot's smallest margin is returned: a rising segment whose lower bound
+                # -min_f max(num_f, num_f - den_f) (each facet line's top over [0, 1]) is not
+                # below the smallest margin of the slot's other pairs cannot change it (kept at
+                # its bound); the others walk the envelope
+                lower = -np.maximum(num, num - den).min(axis=0)
+                flat[idx[rise]] = np.inf
+                ub = np.minimum.reduceat(seg, a["rag_start"], axis=0)           # (N, D) without them
+                slot = np.take(a["rag_slot"], pr)
+                walk = np.flatnonzero(lower < ub[slot, idx[rise] % D])
+                flat[idx[rise]] = lower
+                if len(walk):
+                    flat[idx[rise[walk]]] = -envelope_max(num[:, walk], den[:, walk])
         m = np.minimum.reduceat(seg, a["rag_start"], axis=0)     # (N, D): min over each slot's pairs
         m[a["no_pairs"]] = np.inf
         m[a["buried"]] = -np.inf

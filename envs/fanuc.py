@@ -308,16 +308,23 @@ def inverse_kinematics_batch(T_tool0_mm, q_current_deg=None):
             np.broadcast_to(np.asarray(q_current_deg, float).reshape(-1, 6), (len(T), 6))[i]
         q4, q6 = _singular_split(_singular_sum_deg(q[i, j, :3], T[i, :3, :3]), c[:, 3], c[:, 5])
         q[i, j, 3], q[i, j, 4], q[i, j, 5] = q4, 0.0, q6
-    cand = q[..., None] + np.array([-360.0, 0.0, 360.0])  # (n, 8, 6, 3)
-    lo = JOINT_LIMITS_DEG[:, 0][:, None] - _LIMIT_TOL_DEG
-    hi = JOINT_LIMITS_DEG[:, 1][:, None] + _LIMIT_TOL_DEG
-    inlim = (cand >= lo) & (cand <= hi)
+    lo = JOINT_LIMITS_DEG[:, 0] - _LIMIT_TOL_DEG
+    hi = JOINT_LIMITS_DEG[:, 1] + _LIMIT_TOL_DEG
     ref = q if q_current_deg is None else \
         np.broadcast_to(np.asarray(q_current_deg, float).reshape(-1, 1, 6), q.shape)
-    cost = np.where(inlim, np.abs(cand - ref[..., None]), np.inf)
-    k = np.argmin(cost, axis=-1)
-    best = np.take_along_axis(cand, k[..., None], axis=-1)[..., 0]
-    valid = ok & np.all(np.isfinite(np.take_along_axis(cost, k[..., None], -1)[..., 0]), -1)
+    # the 360-deg equivalents q - 360, q, q + 360 in turn: the first nearest to ref within the
+    # limits (argmin's tie rule), on (n, 8, 6) arrays
+    best, cost = None, None
+    for shift in (-360.0, 0.0, 360.0):
+        cand = q + shift
+        c = np.where((cand >= lo) & (cand <= hi), np.abs(cand - ref), np.inf)
+        if best is None:
+            best, cost = cand, c
+        else:
+            better = c < cost
+            best = np.where(better, cand, best)
+            cost = np.where(better, c, cost)
+    valid = ok & np.all(np.isfinite(cost), -1)
     best[~valid] = np.nan
     return best, valid
 
