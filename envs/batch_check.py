@@ -88,6 +88,15 @@ def envelope_max(num: np.ndarray, den: np.ndarray) -> np.ndarray:
     return out
 
 
+def _rows_dot(y: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """``y @ A^T`` for stacks of tiny matrices, y (..., K, 3) and A (..., R, 3) -> (..., K, R),
+    as three broadcast products (numpy's stacked matmul pays per 3-wide matrix)."""
+    out = y[..., 0:1] * A[..., None, :, 0]
+    out += y[..., 1:2] * A[..., None, :, 1]
+    out += y[..., 2:3] * A[..., None, :, 2]
+    return out
+
+
 @dataclass(frozen=True)
 class _Packed:
     """One task's check as arrays (unpadded), built once per :meth:`BatchCheck.set_task`."""
@@ -330,11 +339,11 @@ class BatchCheck:
         T = P[:, None] @ a["T_rd"]                                # (N, D, 4, 4) device poses
         R, o = T[..., :3, :3], T[..., :3, 3]
         y = np.matmul(a["points"][:, None] - o[:, :, None], R)    # (N, D, K, 3) device-frame points
-        slack = a["b"][:, :, None] - y @ np.swapaxes(a["A"], -1, -2)        # (N, D, K, R)
+        slack = a["b"][:, :, None] - _rows_dot(y, a["A"])          # (N, D, K, R)
         m_fr = slack.min(axis=(2, 3))
         has_depth = any(lay[1] for lay in s0.layout)
         if has_depth:
-            slack2 = a["b2"][:, :, None] - y @ np.swapaxes(a["A2"], -1, -2)
+            slack2 = a["b2"][:, :, None] - _rows_dot(y, a["A2"])
             m_de = slack2.min(axis=(2, 3))
         if any(lay[2] for lay in s0.layout):
             m_kin = (slack - a["supA"][:, :, None]).min(axis=(2, 3))

@@ -160,6 +160,7 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         self._tilt, self._alpha = np.zeros(n), np.zeros(n)
         self._base = _Columns(n)                       # the reset info of every sub-env
         self._autoreset = np.zeros(n, bool)
+        self._violated_text: dict = {}                 # violation bit code -> info["violated"] text
         self._ready = False                            # every sub-env has a task (after reset)
         self._closed = False
 
@@ -367,10 +368,15 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         g.data = {k: g.data[k] for k in GROUPS if k in g.data}
         g.data.update(ik=ik_ok.copy(), collision=none.copy(), render=none.copy())
         d["groups"] = g
-        bits = np.stack([~sat[k] for k in keys], axis=1)
-        codes, inv = np.unique(np.packbits(bits, axis=1), axis=0, return_inverse=True)
-        text = [",".join(k for k, b in zip(keys, np.unpackbits(c)[:len(keys)]) if b) for c in codes]
-        d["violated"] = np.array(text, dtype=object)[inv.reshape(-1)]
+        code = np.zeros(n, np.int64)            # bit j: key j violated (5 keys per device + 1: < 63)
+        for j, k in enumerate(keys):
+            code |= (~sat[k]).astype(np.int64) << j
+        codes, inv = np.unique(code, return_inverse=True)
+        text = self._violated_text
+        for c in codes.tolist():
+            if c not in text:
+                text[c] = ",".join(k for j, k in enumerate(keys) if c >> j & 1)
+        d["violated"] = np.array([text[c] for c in codes.tolist()], dtype=object)[inv.reshape(-1)]
         d["reached_pose"] = reached.copy()
         d["joints_deg"] = joints.copy()
 
