@@ -2,7 +2,10 @@
 render-checked actions and a 50/50 mix; RSS of one env; task-family figures (textbook viewpoint
 blocked share, random_success_probability and reachable share per id, oracle one-step success).
 Every rate is also given as a ratio to a reference workload timed in the same run (numpy: 200
-products of 64x64 matrices), because the machine is noisy (+-40 %).
+products of 64x64 matrices), because the machine is noisy (+-40 %); the step rates also per
+CPU-second of this process (``..._per_cpu_s``: one core's rate, which sharing the machine with
+other jobs disturbs much less than wall time). Bank ids report ``make_s`` (the env prepares its
+pool's tasks and box bodies when made) apart from ``reset_s``.
 
     python bench/bench_env.py [--steps 2000] [--episodes 100] [--json OUT]
 """
@@ -66,10 +69,12 @@ def run(steps: int, episodes: int) -> dict:
     out["rss_one_env_mb"] = rss_mb()
     out["rss_env_increment_mb"] = rss_mb() - r0
     rej, acc = actions_by_kind(env, steps, rng)
+    c = time.process_time()
     out["rejected_steps_per_s"], _ = step_rate(env, rej)
+    out["rejected_steps_per_cpu_s"] = len(rej) / (time.process_time() - c)
     # in-C-space actions do not terminate here (horizon huge, success ends only the
     # episode flag): reset between them to keep the task
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     rendered = 0
     for a in acc[: steps // 4]:
         *_, te, tr, info = env.step(a)
@@ -77,6 +82,7 @@ def run(steps: int, episodes: int) -> dict:
         if te or tr:
             env.reset(seed=0)
     out["render_checked_steps_per_s"] = (steps // 4) / (time.perf_counter() - t)
+    out["render_checked_steps_per_cpu_s"] = (steps // 4) / (time.process_time() - c)
     out["render_checked_share"] = rendered / (steps // 4)
     mix = np.empty((steps // 2, 6), np.float32)
     mix[0::2], mix[1::2] = rej[: steps // 4], acc[: steps // 4]
@@ -109,14 +115,17 @@ def run(steps: int, episodes: int) -> dict:
                               "textbook_blocked_share": 1.0 - float(np.mean(textbook)),
                               "oracle_one_step_success": wins / episodes, "reset_s_mean": t_reset / episodes}
         e.close()
-    out["reset_s"] = {}
+    out["reset_s"], out["reset_cpu_s"], out["make_s"] = {}, {}, {}
     for env_id in [i for i in envs.SEARCH_IDS if "Dense" not in i]:   # 20 consecutive seeded resets
-        e = gym.make(env_id)
-        e.reset(seed=0)
         t = time.perf_counter()
+        e = gym.make(env_id)          # a bank id prepares its pool's tasks and box bodies here
+        e.reset(seed=0)
+        out["make_s"][env_id] = time.perf_counter() - t
+        t, c = time.perf_counter(), time.process_time()
         for s in range(20):
             e.reset(seed=30_000 + s)
         out["reset_s"][env_id] = (time.perf_counter() - t) / 20
+        out["reset_cpu_s"][env_id] = (time.process_time() - c) / 20
         e.close()
     return out
 
@@ -146,28 +155,30 @@ def vector_rates(env_id: str, n: int, steps: int, rng, n_render: int = 16, rende
     out = {"n": n, "reset_all_s": time.perf_counter() - t}
     rej = _rejected_actions(vec, steps, rng)
     vec.step(rej[0])
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     for k in range(1, steps):
         vec.step(rej[k])
     out["rejected_steps_per_s"] = (steps - 1) * n / (time.perf_counter() - t)
+    out["rejected_steps_per_cpu_s"] = (steps - 1) * n / (time.process_time() - c)   # one core's rate
     vec.close()
     vec = gym.make_vec(env_id, num_envs=n_render, vectorization_mode="vector_entry_point", horizon=10 ** 9)
     vec.reset(seed=0)
     u = vec.unwrapped
-    rendered, t_render = 0, 0.0
+    rendered, t_render, c_render = 0, 0.0, 0.0
     for _ in range(2 * render_steps):
         acc = np.zeros((n_render, 6), np.float32)
         for i, task in enumerate(u.tasks):
             va = task.stats.get("valid_actions", np.zeros((0, 6)))
             acc[i] = va[0] if len(va) else 0.0
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         *_, info = vec.step(acc)
-        dt = time.perf_counter() - t
+        dt, dc = time.perf_counter() - t, time.process_time() - c
         r = int(sum(v is not None for v in info["render_ok"]))
         if r == n_render:                    # a step with no reset: every sub-env rendered
-            rendered, t_render = rendered + r, t_render + dt
+            rendered, t_render, c_render = rendered + r, t_render + dt, c_render + dc
     out["render_n"] = n_render
     out["render_checked_steps_per_s"] = rendered / t_render if t_render else float("nan")
+    out["render_checked_steps_per_cpu_s"] = rendered / c_render if c_render else float("nan")
     out["render_checked_timed_steps"] = rendered
     vec.close()
     return out
@@ -182,18 +193,19 @@ def panda_reach(steps: int = 1000) -> dict | None:
     e = gym.make("PandaReach-v3")
     e.reset(seed=0)
     acts = np.random.default_rng(0).uniform(-1, 1, (steps, *e.action_space.shape)).astype(np.float32)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     for a in acts:
         *_, te, tr, _ = e.step(a)
         if te or tr:
             e.reset()
     rate = steps / (time.perf_counter() - t)
+    cpu_rate = steps / (time.process_time() - c)
     t = time.perf_counter()
     for s in range(50):
         e.reset(seed=s)
     reset = (time.perf_counter() - t) / 50
     e.close()
-    return {"steps_per_s": rate, "reset_s": reset}
+    return {"steps_per_s": rate, "steps_per_cpu_s": cpu_rate, "reset_s": reset}
 
 
 def random_agent_rate(env_id: str, episodes: int) -> dict:
@@ -233,8 +245,11 @@ def main() -> int:
         v = vector_rates(env_id, args.vector_n, args.vector_steps, rng)
         v["rejected_ratio_to_single_env"] = v["rejected_steps_per_s"] / out["rejected_steps_per_s"]
         v["render_checked_ratio_to_single_env"] = v["render_checked_steps_per_s"] / out["render_checked_steps_per_s"]
+        v["rejected_cpu_ratio_to_single_env"] = v["rejected_steps_per_cpu_s"] / out["rejected_steps_per_cpu_s"]
         if out["panda_reach"]:
             v["rejected_ratio_to_panda_reach"] = v["rejected_steps_per_s"] / out["panda_reach"]["steps_per_s"]
+            v["rejected_cpu_ratio_to_panda_reach"] = (v["rejected_steps_per_cpu_s"]
+                                                      / out["panda_reach"]["steps_per_cpu_s"])
             v["render_checked_ratio_to_panda_reach"] = (v["render_checked_steps_per_s"]
                                                         / out["panda_reach"]["steps_per_s"])
         out["vector"][env_id] = v

@@ -63,6 +63,10 @@ PARK_MM = 1.0e6
 PARK_MAX = 32
 _PARK = np.eye(4)
 _PARK[2, 3] = -PARK_MM
+#: Colour of task boxes; parked ones are made transparent (alpha 0), which TinyRenderer skips:
+#: it otherwise transforms every body's triangles at every render, parked or not.
+BOX_RGBA = (0.3, 0.5, 0.8, 1.0)
+_HIDDEN = (0.3, 0.5, 0.8, 0.0)
 
 
 def _box_pose(R, lo, hi, T=np.eye(4)):
@@ -154,7 +158,7 @@ class Cell:
         that the render check knows the feature's own body)."""
         if feature is not None and feature in self.feature_bodies:
             raise ValueError(f"feature {feature!r} already has a body ({self.feature_bodies[feature]!r})")
-        self.sim.create_box(name, half_extents_mm, pose_mm, rgba=(0.3, 0.5, 0.8, 1.0))
+        self.sim.create_box(name, half_extents_mm, pose_mm, rgba=BOX_RGBA)
         self._cell_bodies.append(name)
         if feature is not None:
             self.feature_bodies[feature] = name
@@ -182,7 +186,8 @@ class Cell:
             for _ in range(int(count) - have):
                 self._box_count += 1
                 name = f"task{self._box_count}:reserved"
-                self.sim.create_box(name, np.asarray(half, float), _PARK, rgba=(0.3, 0.5, 0.8, 1.0))
+                self.sim.create_box(name, np.asarray(half, float), _PARK, rgba=BOX_RGBA)
+                self.sim.set_body_rgba(name, _HIDDEN)
                 self._box_pool.setdefault(key, []).append(name)
                 self._parked.append((name, key))
                 self._reserved += 1
@@ -195,7 +200,8 @@ class Cell:
         A pybullet body is created once per box size and then moved, never removed (creating a
         body costs milliseconds, moving one microseconds); boxes of the previous call that
         this one does not need are parked :data:`PARK_MM` below the world origin, outside
-        every frustum, and dropped from the collision check; at most :data:`PARK_MAX` stay
+        every frustum, transparent (the renderer skips them) and dropped from the collision
+        check; at most :data:`PARK_MAX` stay
         parked (the longest-parked beyond that are removed)."""
         active: dict = {}
         for name, key in self._task_boxes:
@@ -214,6 +220,7 @@ class Cell:
                 self._parked.remove((name, key))
                 self._cell_bodies.append(name)
                 self.sim.set_body_pose(name, pose)
+                self.sim.set_body_rgba(name, BOX_RGBA)
             else:
                 self._box_count += 1
                 name = self.add_box(f"task{self._box_count}:{label}", half, pose)
@@ -226,6 +233,7 @@ class Cell:
                 self._box_pool.setdefault(key, []).append(name)
                 self._parked.append((name, key))
                 self.sim.set_body_pose(name, _PARK)
+                self.sim.set_body_rgba(name, _HIDDEN)
         while len(self._parked) > PARK_MAX + self._reserved:    # bounded: drop the longest-parked
             name, key = self._parked.pop(0)
             self._box_pool[key].remove(name)

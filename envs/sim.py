@@ -239,6 +239,12 @@ class Simulator:
         self._p.changeDynamics(uid, -1, collisionMargin=0.0)
         return uid
 
+    def set_body_rgba(self, name: str, rgba) -> None:
+        """Colour of a body's base visual shape; alpha 0 makes TinyRenderer skip the body
+        altogether (measured: 113 boxes far outside the frustum raised a 1 x 1 px render from
+        0.35 to 1.6 ms CPU, and to 0.44 ms with alpha 0)."""
+        self._p.changeVisualShape(self._bodies[name], -1, rgbaColor=[float(c) for c in rgba])
+
     def remove_body(self, name: str) -> None:
         uid = self._bodies.pop(name)
         del self._names[uid]
