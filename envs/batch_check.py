@@ -36,6 +36,7 @@ Per pose and device (world pose ``T = P T_rd`` of device d, points ``y = (g - o)
 """
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,6 +118,8 @@ class _Packed:
     pair_G: np.ndarray               # (q, 3) segment starts
     pair_c: np.ndarray               # (q, 3) bounding sphere centres
     pair_r: np.ndarray               # (q,) radii
+    pair_m0: np.ndarray              # (q,) the envelope's value at t = 0 (min_f num_f)
+    pair_act: np.ndarray             # (q, T, 3) the facets active at t = 0 (ties; repeated to T)
     buried: bool
     shell: ShellRegion | None
     check: AnalyticCheck             # for non-shell workspaces
@@ -175,10 +178,29 @@ def pack(check: AnalyticCheck) -> _Packed:
         pc.append(np.broadcast_to(c, (P, 3)))
         pr.append(np.full(P, r))
     cat = (lambda xs, shape: np.concatenate(xs) if xs else np.zeros(shape))
+    pair_A, pair_num = cat(pa, (0, fc, 3)), cat(pn, (0, fc))
+    m0, act = _envelope_start(pair_A, pair_num)
     return _Packed(tuple(keys), tuple(layout), np.asarray(check.points, float), np.asarray(check.normals, float),
                    np.stack(T_rd), A, b, A2, b2, sup, np.array(max_inc),
-                   cat(pa, (0, fc, 3)), cat(pn, (0, fc)), cat(pg, (0, 3)), cat(pc, (0, 3)), cat(pr, (0,)),
+                   pair_A, pair_num, cat(pg, (0, 3)), cat(pc, (0, 3)), cat(pr, (0,)), m0, act,
                    bool(check.occlusion.buried), shell, check)
+
+
+def _envelope_start(A: np.ndarray, num: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The envelope at t = 0 of each pair: its value ``m0 = min_f num_f`` (pose-independent)
+    and the facets active there (``num_f == m0``; distinct ones, padding repeats dropped, ties
+    repeated to the largest count). When none of them rises along the segment (``A_f . d >= 0``
+    for the fastest-falling), the envelope's maximum is m0 (:func:`envelope_max`'s first test).
+    A (q, F, 3), num (q, F) -> (q,), (q, T, 3)."""
+    if not len(num):
+        return np.zeros(0), np.zeros((0, 1, 3))
+    m0 = num.min(axis=1)
+    act = num <= m0[:, None]
+    act[:, 1:] &= ~(np.all(A[:, 1:] == A[:, :-1], axis=2) & (num[:, 1:] == num[:, :-1]))   # padding repeats
+    order = np.argsort(~act, axis=1, kind="stable")                   # active facets first
+    n_act = act.sum(axis=1)
+    cols = order[np.arange(len(num))[:, None], np.minimum(np.arange(int(n_act.max()))[None], n_act[:, None] - 1)]
+    return m0, np.take_along_axis(A, cols[..., None], axis=1)
 
 
 class BatchCheck:
@@ -195,6 +217,7 @@ class BatchCheck:
         self._slots: list[_Packed | None] = [None] * self.n
         self._arrays = None              # padded arrays, rebuilt lazily after set_task
         self._dirty: set[int] = set()
+        self._pack_cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
     @property
     def keys(self) -> tuple:
@@ -208,7 +231,9 @@ class BatchCheck:
         robot workspace kind: the sub-envs of one vector env share the base scene."""
         if not 0 <= i < self.n:
             raise IndexError(f"BatchCheck: slot {i} outside [0, {self.n})")
-        p = pack(check)
+        p = self._pack_cache.get(check)
+        if p is None:                 # a task met again (a bank's, a fixed id's) is packed once
+            p = self._pack_cache[check] = pack(check)
         for other in self._slots:
             if other is not None and (other.keys != p.keys or other.layout != p.layout):
                 raise ValueError(f"BatchCheck.set_task: slot {i} has constraints {p.keys}, another slot "
@@ -262,7 +287,8 @@ class BatchCheck:
         in their number of pairs), facets padded to the largest count; a slot without pairs gets
         one far-away dummy pair (its margin is set to inf)."""
         Fc = a["cap"]["Fc"]
-        A, num, G, w, r, start = [], [], [], [], [], []
+        T = max(s.pair_act.shape[1] for s in self._slots)
+        A, num, G, w, r, m0, act, start = [], [], [], [], [], [], [], []
         k = 0
         for s in self._slots:
             start.append(k)
@@ -272,31 +298,25 @@ class BatchCheck:
                 G.append(s.pair_G)
                 w.append(s.pair_c - s.pair_G)
                 r.append(s.pair_r)
+                m0.append(s.pair_m0)
+                act.append(_pad_rows(s.pair_act, T, axis=1))
             else:
                 A.append(np.broadcast_to([1.0, 0.0, 0.0], (1, Fc, 3)))
                 num.append(np.ones((1, Fc)))
                 G.append(np.zeros((1, 3)))
                 w.append(np.full((1, 3), 1e12))
                 r.append(np.ones(1))
+                m0.append(np.ones(1))
+                act.append(np.broadcast_to([1.0, 0.0, 0.0], (1, T, 3)))
             k += len(G[-1])
         A = np.concatenate(A)
         # facets first, (Fc, P): the envelope reduces over facets, and gathering the columns of
         # the hit pairs gives (Fc, k) arrays with no transposed copy
         a["rag_AxyzT"] = [np.ascontiguousarray(A[..., j].T) for j in range(3)]   # (Fc, P) each
-        num = np.concatenate(num)
-        a["rag_numT"] = np.ascontiguousarray(num.T)                                # (Fc, P)
-        # the envelope at t = 0: its value m0 (pose-independent) and the facets active there
-        # (num == m0; ties padded by repetition): when none of them rises along the segment
-        # (A_f . d >= 0 for the fastest-falling), the maximum is m0 (envelope_max's first test)
-        m0 = num.min(axis=1)
-        act = num <= m0[:, None]
-        act[:, 1:] &= ~(np.all(A[:, 1:] == A[:, :-1], axis=2) & (num[:, 1:] == num[:, :-1]))   # padding repeats
-        order = np.argsort(~act, axis=1, kind="stable")                   # active facets first
-        n_act = act.sum(axis=1)
-        T = int(n_act.max()) if len(n_act) else 1
-        cols = order[np.arange(len(num))[:, None], np.minimum(np.arange(T)[None], n_act[:, None] - 1)]
-        a["rag_m0"] = m0
-        a["rag_actT"] = [np.ascontiguousarray(np.take_along_axis(A[..., j], cols, axis=1).T) for j in range(3)]
+        a["rag_numT"] = np.ascontiguousarray(np.concatenate(num).T)               # (Fc, P)
+        a["rag_m0"] = np.concatenate(m0)                                          # (P,) (_envelope_start)
+        act = np.concatenate(act)
+        a["rag_actT"] = [np.ascontiguousarray(act[..., j].T) for j in range(3)]  # (T, P) each
         a["rag_G"] = np.ascontiguousarray(np.concatenate(G).T)                    # (3, P)
         a["rag_w"] = np.ascontiguousarray(np.concatenate(w).T)[:, :, None]        # (3, P, 1)
         a["rag_r"] = np.concatenate(r)[:, None]
