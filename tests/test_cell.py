@@ -204,3 +204,23 @@ def test_body_count_constant_and_close_twice():
         assert sim.body_count() == c3.body_count() > 0
         sim.close()
         assert c2.body_count() == n0
+
+
+def test_parked_task_boxes_are_reserved_and_transparent(cell):
+    """Reserved and parked task boxes exist once per size and are transparent (TinyRenderer
+    skips alpha-0 bodies); a box back in use is opaque again and no body is created for it."""
+    T = np.eye(4)
+    T[:3, 3] = (0.0, 0.0, 3000.0)
+    half_a, half_b = np.array([5.0, 6.0, 7.0]), np.array([8.0, 9.0, 10.0])
+    n0 = cell.body_count()
+    cell.reserve_boxes([(half_a, 1), (half_b, 2)])
+    assert cell.body_count() == n0 + 3
+    alpha = (lambda name: cell.sim.client.getVisualShapeData(cell.sim.body_id(name))[0][7][3])
+    cell.set_task_boxes([("occluder:o1", half_b, T, None)])
+    assert cell.body_count() == n0 + 3                        # taken from the pool
+    (active, _), = cell._task_boxes
+    assert alpha(active) == 1.0
+    assert all(alpha(name) == 0.0 for name, _ in cell._parked) and len(cell._parked) == 2
+    cell.set_task_boxes([("occluder:o1", half_a, T, None)])
+    assert alpha(active) == 0.0 and cell.body_count() == n0 + 3
+    cell.set_task_boxes([])
