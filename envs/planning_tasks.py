@@ -10,7 +10,8 @@ Family ``inspection-subsets``
     draw is redrawn (attempt + 1) when a feature is uncoverable, when a planned viewpoint lies
     outside the action's box, or when replaying the optimal plan in the simulated cell from home
     (:func:`envs.acquisition.acquire`, confirmed by rendering) does not acquire every feature:
-    the planner checks neither robot collisions nor rendering, the env does. So every stored task
+    the planner checks robot collisions with the env's rule (:class:`envs.plan_command.CollisionFreeIK`
+    on the build's own cell) but does not render, the env does. So every stored task
     is completed by its optimal plan in ``optimal_viewpoints`` steps, and since the env's
     acquisition is stricter than the planner's C-space test, no plan of the env does it in fewer
     viewpoints of O. The share of rejected draws is ``attempt`` (per task) and is reported with
@@ -231,7 +232,7 @@ def build_planning_bank(n: int, seed: int = 0, n_per_face: int = N_PER_FACE, k_r
     ``time_budget_s``: stop with a ``RuntimeError`` saying how far it got once exceeded."""
     from tqdm import tqdm
 
-    from .plan_command import HOME_DEG, cell_ik
+    from .plan_command import HOME_DEG, CollisionFreeIK
 
     _check_int("n", n, 1)
     _check_int("seed", seed, 0)
@@ -247,9 +248,9 @@ def build_planning_bank(n: int, seed: int = 0, n_per_face: int = N_PER_FACE, k_r
     from .render import RenderCheck
 
     amap = PlanningActionMap(scene, n_per_face)
-    ik = cell_ik(scene.robot)
     checks = [AnalyticCheck(scene, [f]) for f in scene.features]
     cell = Cell(scene)
+    ik = CollisionFreeIK(scene, HOME_DEG, cell=cell)   # the planner's reachability: the env's collision rule
     renderer = RenderCheck(cell)
 
     def replays(idx, actions) -> bool:
