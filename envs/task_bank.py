@@ -77,6 +77,7 @@ from .action import ActionMap
 from .analytic import AnalyticCheck, StoredOcclusionTest
 from .npz_file import write_npz
 from .observation import MAX_FEATURES, MAX_OCCLUDERS
+from .stored_task import StoredTask
 from .tasks import FAMILIES, REACH_SAMPLES, Task, base_scene, task_from_parts, task_scene
 
 #: Version 2 stores the occlusion groups, the action frame and the observation part (version 1
@@ -361,40 +362,6 @@ def _check_ragged(where: str, arrays: dict) -> None:
         if arr.dtype != np.dtype(dtype) or arr.shape != (lengths[axis], *shape):
             raise ValueError(f"{where}: field {k} has dtype {arr.dtype} shape {arr.shape}, expected {dtype} "
                              f"{(lengths[axis], *shape)} (one row per {axis} of the counts)")
-
-
-class StoredTask(Task):
-    """A task of a bank (:meth:`TaskBank.task`): its check, action map, boxes and observation
-    part come from the file. The scene's occluder bodies and the feature patches the check
-    sees (``scene`` / ``check_bodies``: trimesh meshes, validated, tens of milliseconds) are
-    built by ``build`` (:func:`envs.tasks.task_from_parts` of the stored parts) on first access."""
-
-    def __init__(self, build, **fields):
-        self._build, self._full = build, None
-        super().__init__(**fields)
-
-    def _built(self) -> Task:
-        if self._full is None:
-            self._full = self._build()
-        return self._full
-
-    @property
-    def scene(self):
-        return self._built().scene
-
-    @scene.setter
-    def scene(self, value) -> None:      # the dataclass constructor's; the scene is built lazily
-        if value is not None:
-            raise ValueError("StoredTask builds its scene from the stored parts")
-
-    @property
-    def check_bodies(self) -> tuple:
-        return self._built().check_bodies
-
-    @check_bodies.setter
-    def check_bodies(self, value) -> None:
-        if value:
-            raise ValueError("StoredTask builds its check bodies from the stored parts")
 
 
 # ---------------------------------------------------------------------------- default bank
