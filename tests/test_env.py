@@ -116,28 +116,43 @@ def test_close_twice():
     e.close()
 
 
-def _oracle_rate(env_id, episodes):
-    e = gym.make(env_id)
-    wins = 0
-    for s in range(episodes):
-        e.reset(seed=1000 + s)
-        a = e.unwrapped.sample_valid_action()
-        assert a is not None and e.action_space.contains(a)
-        _, r, te, _, info = e.step(a)
-        wins += bool(te and info["success"] and r == 1.0)
-    e.close()
-    return wins / episodes
+ORACLE_EPISODES = 200
+
+
+@pytest.fixture(scope="module")
+def oracle_wins():
+    """``oracle_wins(env_id, n)``: the outcomes of the oracle's first ``n`` one-step episodes
+    (seeds 1000, 1001, ...) in one env per id, in order. The quick and the 200-episode test
+    share the run: the 200 extend the quick test's 25 (the same episodes in the same env)
+    instead of replaying them."""
+    runs = {}
+
+    def wins(env_id, episodes):
+        e, out = runs.setdefault(env_id, (gym.make(env_id), []))
+        while len(out) < episodes:
+            e.reset(seed=1000 + len(out))
+            a = e.unwrapped.sample_valid_action()
+            assert a is not None and e.action_space.contains(a)
+            _, r, te, _, info = e.step(a)
+            out.append(bool(te and info["success"] and r == 1.0))
+            if len(out) == ORACLE_EPISODES:
+                e.close()
+        return out[:episodes]
+
+    yield wins
+    for e, _ in runs.values():
+        e.close()
 
 
 @pytest.mark.parametrize("env_id", SPARSE)
-def test_oracle_quick(env_id):
-    assert _oracle_rate(env_id, 25) >= 0.96
+def test_oracle_quick(env_id, oracle_wins):
+    assert np.mean(oracle_wins(env_id, 25)) >= 0.96
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_oracle_200(env_id):
-    assert _oracle_rate(env_id, 200) >= 0.99
+def test_oracle_200(env_id, oracle_wins):
+    assert np.mean(oracle_wins(env_id, ORACLE_EPISODES)) >= 0.99
 
 
 def test_pointing_away_fails_with_frustum():
@@ -324,9 +339,9 @@ def test_delta_mode():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id", ["CSpaceGym/ViewpointSearch-v0", "CSpaceGym/ViewpointSearchRandom-v0"])
-def test_no_growth(env_id):
-    e = gym.make(env_id)
+def test_no_growth_fixed():
+    """10^4 steps of the fixed id: the world keeps its bodies and the process its memory."""
+    e = gym.make("CSpaceGym/ViewpointSearch-v0")
     u = e.unwrapped
     e.reset(seed=0)
     e.action_space.seed(0)
@@ -335,11 +350,40 @@ def test_no_growth(env_id):
         _, _, te, tr, _ = e.step(e.action_space.sample())
         if te or tr:
             e.reset()
-            # beyond the scene's and the task's bodies only the parked boxes kept for reuse
-            # (envs.cell.PARK_MAX): bounded, whatever the stream of box sizes
             assert base <= u.cell.body_count() - len(u.task.boxes) <= base + PARK_MAX
         if i == 1000:
             rss0 = _rss()
     growth = (_rss() - rss0) / 2 ** 20
     assert growth < 20, f"RSS grew {growth:.1f} MB"
+    e.close()
+
+
+@pytest.mark.slow
+def test_no_growth_randomised_pool_bounded():
+    """Randomised tasks bring ever new box sizes: the world grows only by the pool of parked
+    boxes (envs.cell.PARK_MAX), whatever the stream. The pool is driven to its bound and then
+    through 4 x PARK_MAX more resets that bring boxes of new sizes: without the
+    bound the count would pass it (one body per new size); RSS stays flat meanwhile."""
+    e = gym.make("CSpaceGym/ViewpointSearchRandom-v0")
+    u = e.unwrapped
+    e.reset(seed=0)
+    e.action_space.seed(0)
+    base = u.cell.body_count() - len(u.task.boxes)      # the task's own bodies come and go
+    full_at = rss0 = None
+    resets = 0
+    for _ in range(10_000):
+        _, _, te, tr, _ = e.step(e.action_space.sample())
+        if not (te or tr):
+            continue
+        e.reset()
+        resets += 1
+        extra = u.cell.body_count() - len(u.task.boxes) - base
+        assert 0 <= extra <= PARK_MAX, (resets, extra)
+        if full_at is None and extra == PARK_MAX:
+            full_at, rss0 = resets, _rss()
+        if full_at is not None and resets - full_at >= 4 * PARK_MAX:
+            break
+    assert full_at is not None and resets - full_at >= 4 * PARK_MAX, (full_at, resets)
+    growth = (_rss() - rss0) / 2 ** 20
+    assert growth < 10, f"RSS grew {growth:.1f} MB"
     e.close()
