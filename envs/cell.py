@@ -63,6 +63,10 @@ PARK_MM = 1.0e6
 PARK_MAX = 32
 _PARK = np.eye(4)
 _PARK[2, 3] = -PARK_MM
+#: Colour of task boxes; parked ones are made transparent (alpha 0), which TinyRenderer skips:
+#: it otherwise transforms every body's triangles at every render, parked or not.
+BOX_RGBA = (0.3, 0.5, 0.8, 1.0)
+_HIDDEN = (0.3, 0.5, 0.8, 0.0)
 
 
 def _box_pose(R, lo, hi, T=np.eye(4)):
@@ -103,6 +107,7 @@ class Cell:
         self._box_pool: dict = {}           # size key -> parked body names
         self._parked: list = []             # (name, key) in parking order, oldest first
         self._box_count = 0
+        self._reserved = 0                  # boxes created ahead by reserve_boxes
         for f in scene.features:   # before the object: TinyRenderer draws in creation order
             self._add_feature(f)     # and the surface behind then fails the depth test early
         self._add_mesh("object", scene.object_body)
@@ -153,7 +158,7 @@ class Cell:
         that the render check knows the feature's own body)."""
         if feature is not None and feature in self.feature_bodies:
             raise ValueError(f"feature {feature!r} already has a body ({self.feature_bodies[feature]!r})")
-        self.sim.create_box(name, half_extents_mm, pose_mm, rgba=(0.3, 0.5, 0.8, 1.0))
+        self.sim.create_box(name, half_extents_mm, pose_mm, rgba=BOX_RGBA)
         self._cell_bodies.append(name)
         if feature is not None:
             self.feature_bodies[feature] = name
@@ -165,6 +170,28 @@ class Cell:
         self._add_mesh(name, body)
         return name
 
+    @staticmethod
+    def _box_key(half) -> tuple:
+        return tuple(np.round(np.asarray(half, float), 6).tolist())
+
+    def reserve_boxes(self, sizes) -> None:
+        """Create parked task boxes ahead, so that :meth:`set_task_boxes` only moves bodies:
+        ``sizes`` is ``[(half_extents_mm (3,), count)]`` (a task bank's
+        :meth:`envs.task_bank.TaskBank.box_counts`), ``count`` boxes of each size at least in the
+        cell. Reserved boxes count on top of :data:`PARK_MAX` (they are what the tasks of the
+        bank need, a bounded set)."""
+        for half, count in sizes:
+            key = self._box_key(half)
+            have = len(self._box_pool.get(key, ())) + sum(k == key for _, k in self._task_boxes)
+            for _ in range(int(count) - have):
+                self._box_count += 1
+                name = f"task{self._box_count}:reserved"
+                self.sim.create_box(name, np.asarray(half, float), _PARK, rgba=BOX_RGBA)
+                self.sim.set_body_rgba(name, _HIDDEN)
+                self._box_pool.setdefault(key, []).append(name)
+                self._parked.append((name, key))
+                self._reserved += 1
+
     def set_task_boxes(self, boxes) -> None:
         """Make ``boxes`` the cell's task boxes, replacing those of the previous call.
 
@@ -173,7 +200,8 @@ class Cell:
         A pybullet body is created once per box size and then moved, never removed (creating a
         body costs milliseconds, moving one microseconds); boxes of the previous call that
         this one does not need are parked :data:`PARK_MM` below the world origin, outside
-        every frustum, and dropped from the collision check; at most :data:`PARK_MAX` stay
+        every frustum, transparent (the renderer skips them) and dropped from the collision
+        check; at most :data:`PARK_MAX` stay
         parked (the longest-parked beyond that are removed)."""
         active: dict = {}
         for name, key in self._task_boxes:
@@ -183,7 +211,7 @@ class Cell:
             del self.feature_bodies[feat]
         self._task_boxes = []
         for label, half, pose, feat in boxes:
-            key = tuple(np.round(np.asarray(half, float), 6).tolist())
+            key = self._box_key(half)
             if active.get(key):                      # already in the cell: move it
                 name = active[key].pop()
                 self.sim.set_body_pose(name, pose)
@@ -192,6 +220,7 @@ class Cell:
                 self._parked.remove((name, key))
                 self._cell_bodies.append(name)
                 self.sim.set_body_pose(name, pose)
+                self.sim.set_body_rgba(name, BOX_RGBA)
             else:
                 self._box_count += 1
                 name = self.add_box(f"task{self._box_count}:{label}", half, pose)
@@ -204,7 +233,8 @@ class Cell:
                 self._box_pool.setdefault(key, []).append(name)
                 self._parked.append((name, key))
                 self.sim.set_body_pose(name, _PARK)
-        while len(self._parked) > PARK_MAX:           # bounded: drop the longest-parked
+                self.sim.set_body_rgba(name, _HIDDEN)
+        while len(self._parked) > PARK_MAX + self._reserved:    # bounded: drop the longest-parked
             name, key = self._parked.pop(0)
             self._box_pool[key].remove(name)
             self.sim.remove_body(name)
