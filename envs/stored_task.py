@@ -16,14 +16,15 @@ class StoredTask(Task):
         self._build, self._full = build, None
         super().__init__(**fields)
 
-    def _built(self) -> Task:
+    def built(self) -> Task:
+        """The full task (scene and check built from the stored parts; built once)."""
         if self._full is None:
             self._full = self._build()
         return self._full
 
     @property
     def scene(self):
-        return self._built().scene
+        return self.built().scene
 
     @scene.setter
     def scene(self, value) -> None:      # the dataclass constructor's; the scene is built lazily
@@ -32,7 +33,7 @@ class StoredTask(Task):
 
     @property
     def check_bodies(self) -> tuple:
-        return self._built().check_bodies
+        return self.built().check_bodies
 
     @check_bodies.setter
     def check_bodies(self, value) -> None:

@@ -211,14 +211,18 @@ class TaskBank:
             self._base = base_scene("randomised", self.meta["base_scene"])
         return self._base
 
-    def task(self, i: int) -> Task:
-        """The task of index ``i`` (cached)."""
+    def task(self, i: int, cache: bool = True) -> Task:
+        """The task of index ``i`` (kept for the next call unless ``cache`` is False: a pass over
+        every task of a large bank must not keep every task's meshes and ray-casting scenes alive)."""
         i = int(i)
         if not 0 <= i < self.n:
             raise IndexError(f"task bank {self.source}: index {i} outside 0..{self.n - 1}")
-        if i not in self._tasks:
-            self._tasks[i] = self._make(i)
-        return self._tasks[i]
+        if i in self._tasks:
+            return self._tasks[i]
+        task = self._make(i)
+        if cache:
+            self._tasks[i] = task
+        return task
 
     def _make(self, i: int) -> Task:
         a = self.arrays

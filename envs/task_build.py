@@ -214,7 +214,7 @@ def upgrade_bank(path, progress: bool = True) -> TaskBank:
     ragged = []
     with _progress(n, progress, "tasks upgrade") as bar:
         for i in range(n):
-            task = parts.task(i)._built()
+            task = parts.task(i, cache=False).built()    # 2 400 cached tasks' embree scenes crashed embree
             for k, v in _derived(task).items():
                 arrays[k][i] = v
             ragged.append(_ragged(task))

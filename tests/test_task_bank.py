@@ -245,7 +245,7 @@ def test_stored_check_is_the_built_check(bank):
     for i in (0, 5, 11, 17):
         t = tb.TaskBank(bank.arrays, bank.meta).task(i)
         assert isinstance(t, StoredTask) and t._full is None            # nothing built yet
-        full = t._built()
+        full = t.built()
         P = t.action_map.poses(full.action_map.sample(300, rng))
         m_stored, m_full = t.check.margins(P), full.check.margins(P)
         assert list(m_stored) == list(m_full)
@@ -277,3 +277,12 @@ def test_version_1_bank_upgrades_to_the_same_bytes(bank, tmp_path):
     assert sha(upgrade_bank(tmp_path / "v1.npz", progress=False).save(tmp_path / "up.npz")) == sha(small)
     with pytest.raises(ValueError, match=r"v2\.npz: not a task bank of format version 1"):
         upgrade_bank(small, progress=False)
+
+
+def test_uncached_task_is_not_kept(bank):
+    """``task(i, cache=False)`` (a pass over a whole bank, e.g. the format upgrade) keeps nothing."""
+    i = len(bank) - 1
+    a = bank.task(i, cache=False)
+    b = bank.task(i, cache=False)
+    assert a is not b and np.array_equal(a.action_map.frame, b.action_map.frame)
+    assert bank.task(i) is bank.task(i)             # the default keeps it
