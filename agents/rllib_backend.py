@@ -46,7 +46,7 @@ from dataclasses import asdict
 import numpy as np
 
 from .evaluate import TEST_SEED_BASE, VALIDATION_SEED_BASE
-from .train import TrainConfig, atomic_write_json, evaluate_policy, make_logger, run_state, train_seed
+from .train import TrainConfig, atomic_write_json, bank_kwargs, evaluate_policy, make_logger, run_state, train_seed
 
 ENV_NAME = "cspace_gym_rllib_env"
 CONNECT_TIMEOUT_S = 3.0
@@ -95,6 +95,8 @@ def make_rllib_env(ctx) -> object:
     import envs  # noqa: F401  (registers the ids in the worker)
 
     kw = {"horizon": int(ctx["horizon"]), "split": ctx["split"], "confirm": ctx["confirm"]}
+    if ctx.get("tasks"):
+        kw["tasks"] = ctx["tasks"]
     if "num_envs" in ctx:
         from gymnasium.wrappers.vector import FlattenObservation as FlattenVector
 
@@ -117,7 +119,8 @@ def build_config(cfg: TrainConfig, seed: int):
     register_env(ENV_NAME, make_rllib_env)
     m = max(1, cfg.envs_per_runner)
     native = m > 1 and _has_vector_entry(cfg.env)
-    env_config = {"env": cfg.env, "horizon": cfg.horizon, "split": "train", "confirm": cfg.confirm}
+    env_config = {"env": cfg.env, "horizon": cfg.horizon, "split": "train", "confirm": cfg.confirm,
+                  "tasks": cfg.tasks}
     hidden = [int(n) for n in cfg.net_arch]
     if cfg.algo == "ppo":
         from ray.rllib.algorithms.ppo import PPOConfig
@@ -266,7 +269,7 @@ def train_rllib(cfg: TrainConfig, resume: bool = False, progress: bool = True) -
     os.makedirs(out, exist_ok=True)
     seed = train_seed(cfg.seed, state["resume_count"])
     algo = build_config(cfg, seed).build_algo()
-    eval_env = gym.make(cfg.env, horizon=cfg.horizon, split="validation")   # never the test split
+    eval_env = gym.make(cfg.env, horizon=cfg.horizon, split="validation", **bank_kwargs(cfg))   # never the test split
     logger = None
     try:
         done = 0
@@ -282,6 +285,9 @@ def train_rllib(cfg: TrainConfig, resume: bool = False, progress: bool = True) -
         next_ckpt = (done // cfg.checkpoint_every + 1) * cfg.checkpoint_every
         it = 0
         while done < cfg.steps:
+            if cfg.time_limit and state["wall_s"] + time.perf_counter() - state["t0"] >= cfg.time_limit:
+                state["stopped_by_time_limit"] = True
+                break
             t = time.perf_counter()
             res = algo.train()
             it += 1
@@ -329,6 +335,7 @@ def train_rllib(cfg: TrainConfig, resume: bool = False, progress: bool = True) -
         os.replace(tmp, final)
         conf = {"config": asdict(cfg), "backend": "rllib", "timesteps": done, "wall_s": wall,
                 "resume_count": state["resume_count"],
+                "stopped_by_time_limit": bool(state.pop("stopped_by_time_limit", False)),
                 "train_seeds": {"rllib_seed": [train_seed(cfg.seed, r) for r in range(state["resume_count"] + 1)],
                                 "env_runners": cfg.env_runners, "envs_per_runner": cfg.envs_per_runner},
                 "validation_seeds": [VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + cfg.eval_episodes - 1],

@@ -100,6 +100,8 @@ class TrainConfig:
     ent_coef: float = _setting(0.0, "PPO entropy bonus", fixed=True)
     buffer_size: int = _setting(200_000, "SAC replay buffer size (capped at max(--steps, 1000))", fixed=True)
     learning_starts: int = _setting(1_000, "SAC: env steps before the first update", fixed=True)
+    gradient_steps: int = _setting(1, "SAC: gradient steps after each vector step (-1: one per env step "
+                                   "collected, i.e. --n-envs per vector step)", fixed=True)
     net_arch: tuple = _setting((256, 256), "hidden layer sizes of the policy and value networks", fixed=True)
     device: str = _setting("cpu", "torch device")
     torch_threads: int = _setting(1, "torch intra-op threads (the BLAS libraries get 1)")
@@ -107,6 +109,11 @@ class TrainConfig:
     confirm: str = _setting("render", "success confirmation of the training envs (analytic: no rendering, "
                             "the fast mode); the periodic evaluation always renders",
                             choices=("render", "analytic"), fixed=True)
+    tasks: str = _setting("", "task-bank file (.npz, `cspace-gym tasks build`) the training and validation envs "
+                          "draw from (default: the id's default bank); its train / validation splits are used",
+                          fixed=True)
+    time_limit: float = _setting(0.0, "wall seconds after which training stops early (0: no limit); the "
+                                 "checkpoint, the final evaluation and config.json are still written")
     backend: str = _setting("sb3", "training library (rllib: Ray RLlib, see agents.rllib_backend)",
                             choices=("sb3", "rllib"), fixed=True)
     address: str = _setting("", "rllib: Ray cluster address HOST:PORT (default: a local Ray on this machine's cores)")
@@ -133,8 +140,17 @@ class TrainConfig:
         lo = 2 if self.algo == "ppo" else 1
         if self.batch_size < lo:
             raise ValueError(f"--batch-size must be >= {lo} for {self.algo}, got {self.batch_size}")
+        if self.gradient_steps == 0 or self.gradient_steps < -1:
+            raise ValueError(f"--gradient-steps must be >= 1 or -1, got {self.gradient_steps}")
+        if not self.time_limit >= 0:
+            raise ValueError(f"--time-limit must be >= 0 seconds (0: no limit), got {self.time_limit}")
+        if self.tasks and not os.path.isfile(self.tasks):
+            raise ValueError(f"--tasks {self.tasks!r}: no such file (build one with `cspace-gym tasks build`)")
         if self.env_runners < 0 or self.envs_per_runner < 1:
             raise ValueError("--env-runners >= 0 and --envs-per-runner >= 1 required")
+        if self.backend == "rllib" and self.gradient_steps != 1:
+            raise ValueError("--gradient-steps is a stable-baselines3 SAC setting; RLlib's SAC keeps its own "
+                             "replay ratio (use --backend sb3, or leave --gradient-steps at 1)")
         if self.backend == "rllib":
             rollout = self.n_steps * max(self.env_runners, 1) * self.envs_per_runner
             if self.algo == "ppo" and self.batch_size > rollout:
@@ -190,6 +206,7 @@ def run_state(cfg: TrainConfig, state_path: str, checkpoint: str, resume: bool) 
         if diff:
             raise ValueError(f"--resume: the checkpoint at {checkpoint} was trained with other settings ("
                              + "; ".join(diff) + "): resume with the checkpoint's values or train anew")
+        prev.pop("stopped_by_time_limit", None)       # of the previous run, not this one
         state.update(prev)
         state["resume_count"] = int(prev.get("resume_count", 0)) + 1
     state.update(fixed_settings(cfg))
@@ -207,15 +224,21 @@ def _jsonable(v):
 
 
 # ---------------------------------------------------------------------------- envs
-def _make_env(env_id: str, horizon: int, split: str = "train", confirm: str = "render"):
+def bank_kwargs(cfg: TrainConfig) -> dict:
+    """``tasks=`` for the env constructors when the run names a task bank (else the id's default)."""
+    return {"tasks": cfg.tasks} if cfg.tasks else {}
+
+
+def _make_env(env_id: str, horizon: int, split: str = "train", confirm: str = "render", tasks: str = ""):
     """Module-level factory (picklable for subprocess workers). ``split``: the task-bank split
-    the env draws from (``envs.task_bank``; ignored by ids without a bank)."""
+    the env draws from (``envs.task_bank``; ignored by ids without a bank); ``tasks``: a bank file
+    ("" : the id's default)."""
     import gymnasium as gym
     from stable_baselines3.common.monitor import Monitor
 
     import envs  # noqa: F401  (registers the ids in the worker)
 
-    return Monitor(gym.make(env_id, horizon=horizon, split=split, confirm=confirm))
+    return Monitor(gym.make(env_id, horizon=horizon, split=split, confirm=confirm, **({"tasks": tasks} if tasks else {})))
 
 
 def make_vec(cfg: TrainConfig, resume_count: int):
@@ -237,9 +260,9 @@ def make_vec(cfg: TrainConfig, resume_count: int):
         venv = VecMonitor(VectorEnvAdapter(gym.make_vec(cfg.env, num_envs=cfg.n_envs,
                                                         vectorization_mode="vector_entry_point",
                                                         horizon=cfg.horizon, split="train", confirm=cfg.confirm,
-                                                        autoreset_mode="same_step")))
+                                                        autoreset_mode="same_step", **bank_kwargs(cfg))))
     else:
-        fns = [partial(_make_env, cfg.env, cfg.horizon, "train", cfg.confirm) for _ in range(cfg.n_envs)]
+        fns = [partial(_make_env, cfg.env, cfg.horizon, "train", cfg.confirm, cfg.tasks) for _ in range(cfg.n_envs)]
         venv = SubprocVecEnv(fns, start_method="forkserver") if kind == "subproc" else DummyVecEnv(fns)
     base = train_seed(cfg.seed, resume_count)
     venv.seed(base)                      # env i: base + i at its next reset
@@ -323,6 +346,9 @@ def _callback(cfg: TrainConfig, out: str, eval_env, state: dict, progress: bool)
             if self.num_timesteps >= self.next_ckpt:
                 self.next_ckpt += cfg.checkpoint_every
                 checkpoint(self.model, cfg, out, state)
+            if cfg.time_limit and state["wall_s"] + time.perf_counter() - state["t0"] >= cfg.time_limit:
+                state["stopped_by_time_limit"] = True
+                return False          # sb3 ends learn(); train() still checkpoints and evaluates
             return True
 
         def evaluate(self):
@@ -374,14 +400,14 @@ def build_model(cfg: TrainConfig, venv):
                        policy_kwargs=policy_kwargs, seed=cfg.seed, device=cfg.device, verbose=0)
     return sb3.SAC("MultiInputPolicy", venv, learning_rate=cfg.learning_rate,
                    buffer_size=min(cfg.buffer_size, max(cfg.steps, 1000)), learning_starts=cfg.learning_starts,
-                   batch_size=cfg.batch_size, gamma=cfg.gamma, policy_kwargs=policy_kwargs, seed=cfg.seed,
-                   device=cfg.device, verbose=0)
+                   batch_size=cfg.batch_size, gamma=cfg.gamma, gradient_steps=cfg.gradient_steps,
+                   policy_kwargs=policy_kwargs, seed=cfg.seed, device=cfg.device, verbose=0)
 
 
 def model_settings(model) -> dict:
     """The hyperparameters the model actually trains with (recorded next to the requested config)."""
     names = ("learning_rate", "gamma", "batch_size", "n_steps", "n_epochs", "ent_coef", "buffer_size",
-             "learning_starts")
+             "learning_starts", "gradient_steps")
     return {n: getattr(model, n) for n in names if isinstance(getattr(model, n, None), (int, float))}
 
 
@@ -426,7 +452,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     last = os.path.join(ck, "last.zip")
     state = run_state(cfg, os.path.join(ck, "state.json"), last, resume)
     venv = make_vec(cfg, state["resume_count"])
-    eval_env = gym.make(cfg.env, horizon=cfg.horizon, split="validation")   # never the test split
+    eval_env = gym.make(cfg.env, horizon=cfg.horizon, split="validation", **bank_kwargs(cfg))   # never the test split
     model = None
     try:
         if resume:
@@ -452,6 +478,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         save_model_atomic(model, os.path.join(out, "final_model.zip"))
         conf = {"config": asdict(cfg), "model_settings": model_settings(model), "timesteps": int(model.num_timesteps), "wall_s": wall,
                 "resume_count": state["resume_count"],
+                "stopped_by_time_limit": bool(state.pop("stopped_by_time_limit", False)),
                 "train_seeds": {"first_reset": [train_seed(cfg.seed, r) for r in range(state["resume_count"] + 1)],
                                 "n_envs": cfg.n_envs},
                 "validation_seeds": [VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + cfg.eval_episodes - 1],

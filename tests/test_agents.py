@@ -18,6 +18,7 @@ import envs  # noqa: E402,F401
 from agents.base import AGENTS, Agent, limit_blas_threads, make_agent  # noqa: E402
 from agents.evaluate import TEST_SEED_BASE, VALIDATION_SEED_BASE, evaluate, make_eval_env, wilson  # noqa: E402
 
+MEDIUM = "CSpaceGym/ViewpointSearchMedium-v0"
 FIXED = "CSpaceGym/ViewpointSearch-v0"
 RANDOM = "CSpaceGym/ViewpointSearchRandom-v0"
 
@@ -319,8 +320,15 @@ def test_tiny_sac_one_shot_trains_resumes_with_replay_buffer_and_evaluates(tmp_p
     assert conf["config"]["horizon"] == 1 and conf["config"]["gamma"] == 0.0
     assert conf["final_eval"]["length_mean"] == 1.0           # one-step episodes
     assert (out / "checkpoints" / "last_replay_buffer.pkl").exists()
+    assert conf["stopped_by_time_limit"] is False
     conf2 = train(TrainConfig("sac", FIXED, 450, str(out), **kw), resume=True, progress=False)
     assert conf2["timesteps"] >= 450 and conf2["resume_count"] == 1
+    # a wall-time limit ends learning early; the checkpoint, final evaluation and config still come
+    conf3 = train(TrainConfig("sac", FIXED, 100_000, str(tmp_path / "sac_t"), time_limit=2.0,
+                              gradient_steps=-1, **kw), progress=False)
+    assert conf3["stopped_by_time_limit"] is True and conf3["timesteps"] < 100_000
+    assert conf3["model_settings"]["gradient_steps"] == -1
+    assert (tmp_path / "sac_t" / "checkpoints" / "last.zip").exists() and conf3["final_eval"]["episodes"] == 3
     res = evaluate(FIXED, [f"sac:{out}"], episodes=2, seed=0, budget=3, margins=False, reference=False,
                    progress=False)
     assert res["agents"][f"sac:{out}"]["episodes"] == 2
@@ -335,3 +343,28 @@ def test_train_rejects_bad_config(tmp_path):
         train(TrainConfig("ppo", FIXED, 10, str(tmp_path / "none")), resume=True, progress=False)
     with pytest.raises(ValueError, match="horizon"):
         train(TrainConfig("ppo", FIXED, 10, str(tmp_path), horizon=0), progress=False)
+    with pytest.raises(ValueError, match="gradient-steps"):
+        train(TrainConfig("sac", FIXED, 10, str(tmp_path), gradient_steps=0), progress=False)
+    with pytest.raises(ValueError, match="time-limit"):
+        train(TrainConfig("sac", FIXED, 10, str(tmp_path), time_limit=-1.0), progress=False)
+    with pytest.raises(ValueError, match="no such file"):
+        train(TrainConfig("sac", MEDIUM, 10, str(tmp_path), tasks=str(tmp_path / "missing.npz")), progress=False)
+
+
+def test_train_tasks_option_uses_that_bank(tmp_path):
+    """``--tasks FILE``: the training and validation envs draw from that bank's splits."""
+    import shutil
+
+    from agents.train import TrainConfig, _make_env, bank_kwargs
+    from envs.task_bank import default_bank
+
+    path = tmp_path / "bank.npz"                      # a copy of the (small) default bank elsewhere
+    shutil.copyfile(default_bank(progress=False).source, path)
+    cfg = TrainConfig("sac", MEDIUM, 10, str(tmp_path / "run"), tasks=str(path))
+    assert bank_kwargs(cfg) == {"tasks": str(path)}
+    env = _make_env(MEDIUM, 1, "train", "analytic", cfg.tasks)
+    try:
+        assert env.unwrapped.bank.source == str(path)
+    finally:
+        env.close()
+
