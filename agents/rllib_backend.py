@@ -46,7 +46,7 @@ from dataclasses import asdict
 import numpy as np
 
 from .evaluate import TEST_SEED_BASE, VALIDATION_SEED_BASE
-from .train import TrainConfig, atomic_write_json, bank_kwargs, evaluate_policy, make_logger, run_state, train_seed
+from .train import TrainConfig, atomic_write_json, env_kwargs, evaluate_policy, make_logger, run_state, train_seed
 
 ENV_NAME = "cspace_gym_rllib_env"
 CONNECT_TIMEOUT_S = 3.0
@@ -94,9 +94,8 @@ def make_rllib_env(ctx) -> object:
 
     import envs  # noqa: F401  (registers the ids in the worker)
 
-    kw = {"horizon": int(ctx["horizon"]), "split": ctx["split"], "confirm": ctx["confirm"]}
-    if ctx.get("tasks"):
-        kw["tasks"] = ctx["tasks"]
+    kw = {**env_kwargs(ctx["env"], int(ctx["horizon"]), ctx.get("tasks", "")), "split": ctx["split"],
+          "confirm": ctx["confirm"]}
     if "num_envs" in ctx:
         from gymnasium.wrappers.vector import FlattenObservation as FlattenVector
 
@@ -269,7 +268,7 @@ def train_rllib(cfg: TrainConfig, resume: bool = False, progress: bool = True) -
     os.makedirs(out, exist_ok=True)
     seed = train_seed(cfg.seed, state["resume_count"])
     algo = build_config(cfg, seed).build_algo()
-    eval_env = gym.make(cfg.env, horizon=cfg.horizon, split="validation", **bank_kwargs(cfg))   # never the test split
+    eval_env = gym.make(cfg.env, **env_kwargs(cfg.env, cfg.horizon, cfg.tasks), split="validation")   # never the test split
     logger = None
     try:
         done = 0

@@ -224,9 +224,16 @@ def _jsonable(v):
 
 
 # ---------------------------------------------------------------------------- envs
-def bank_kwargs(cfg: TrainConfig) -> dict:
-    """``tasks=`` for the env constructors when the run names a task bank (else the id's default)."""
-    return {"tasks": cfg.tasks} if cfg.tasks else {}
+def env_kwargs(env_id: str, horizon: int, tasks: str = "") -> dict:
+    """Constructor options of a training or validation env: ``horizon`` for the search ids (the
+    planning ids' budget is 2K steps), ``tasks`` when the run names a task bank (else the id's
+    default bank)."""
+    import envs
+
+    kw = {} if env_id in envs.PLANNING_IDS else {"horizon": horizon}
+    if tasks:
+        kw["tasks"] = tasks
+    return kw
 
 
 def _make_env(env_id: str, horizon: int, split: str = "train", confirm: str = "render", tasks: str = ""):
@@ -238,7 +245,7 @@ def _make_env(env_id: str, horizon: int, split: str = "train", confirm: str = "r
 
     import envs  # noqa: F401  (registers the ids in the worker)
 
-    return Monitor(gym.make(env_id, horizon=horizon, split=split, confirm=confirm, **({"tasks": tasks} if tasks else {})))
+    return Monitor(gym.make(env_id, **env_kwargs(env_id, horizon, tasks), split=split, confirm=confirm))
 
 
 def make_vec(cfg: TrainConfig, resume_count: int):
@@ -259,8 +266,9 @@ def make_vec(cfg: TrainConfig, resume_count: int):
 
         venv = VecMonitor(VectorEnvAdapter(gym.make_vec(cfg.env, num_envs=cfg.n_envs,
                                                         vectorization_mode="vector_entry_point",
-                                                        horizon=cfg.horizon, split="train", confirm=cfg.confirm,
-                                                        autoreset_mode="same_step", **bank_kwargs(cfg))))
+                                                        **env_kwargs(cfg.env, cfg.horizon, cfg.tasks),
+                                                        split="train", confirm=cfg.confirm,
+                                                        autoreset_mode="same_step")))
     else:
         fns = [partial(_make_env, cfg.env, cfg.horizon, "train", cfg.confirm, cfg.tasks) for _ in range(cfg.n_envs)]
         venv = SubprocVecEnv(fns, start_method="forkserver") if kind == "subproc" else DummyVecEnv(fns)
@@ -452,7 +460,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     last = os.path.join(ck, "last.zip")
     state = run_state(cfg, os.path.join(ck, "state.json"), last, resume)
     venv = make_vec(cfg, state["resume_count"])
-    eval_env = gym.make(cfg.env, horizon=cfg.horizon, split="validation", **bank_kwargs(cfg))   # never the test split
+    eval_env = gym.make(cfg.env, **env_kwargs(cfg.env, cfg.horizon, cfg.tasks), split="validation")   # never the test split
     model = None
     try:
         if resume:

@@ -355,13 +355,13 @@ def test_train_tasks_option_uses_that_bank(tmp_path):
     """``--tasks FILE``: the training and validation envs draw from that bank's splits."""
     import shutil
 
-    from agents.train import TrainConfig, _make_env, bank_kwargs
+    from agents.train import TrainConfig, _make_env, env_kwargs
     from envs.task_bank import default_bank
 
     path = tmp_path / "bank.npz"                      # a copy of the (small) default bank elsewhere
     shutil.copyfile(default_bank(progress=False).source, path)
     cfg = TrainConfig("sac", MEDIUM, 10, str(tmp_path / "run"), tasks=str(path))
-    assert bank_kwargs(cfg) == {"tasks": str(path)}
+    assert env_kwargs(cfg.env, 1, cfg.tasks) == {"horizon": 1, "tasks": str(path)}
     env = _make_env(MEDIUM, 1, "train", "analytic", cfg.tasks)
     try:
         assert env.unwrapped.bank.source == str(path)

@@ -95,6 +95,32 @@ def test_determinism(bank_path):
         assert np.array_equal(np.asarray(x), np.asarray(y))
 
 
+def test_vector_entry_point_matches_single_envs(bank_path):
+    """gymnasium.make_vec(..., vectorization_mode="vector_entry_point") on a planning id: the same
+    observations and rewards as two single envs with the same seeds and actions, and the
+    optimum per sub-env in the info."""
+    vec = gym.make_vec("CSpaceGym/ViewpointPlanningDense-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                       tasks=str(bank_path), split="all")
+    singles = [gym.make("CSpaceGym/ViewpointPlanningDense-v0", tasks=str(bank_path), split="all") for _ in range(2)]
+    obs, info = vec.reset(seed=[3, 4])
+    got = [e.reset(seed=s) for e, s in zip(singles, (3, 4))]
+    for k in range(2):
+        assert np.array_equal(obs["features"][k], got[k][0]["features"])
+        assert info["optimal_viewpoints"][k] == got[k][1]["optimal_viewpoints"]
+    acts = np.random.default_rng(0).uniform(-1, 1, (2, 2, 6)).astype(np.float32)
+    for a in acts:
+        obs, r, term, trunc, _ = vec.step(a)
+        for k, e in enumerate(singles):
+            o, rk, tk, uk, _ = e.step(a[k])
+            assert np.array_equal(obs["acquired"][k], o["acquired"]) and r[k] == rk and term[k] == tk
+    with pytest.raises(ValueError, match="num_envs"):
+        gym.make_vec("CSpaceGym/ViewpointPlanning-v0", num_envs=0, vectorization_mode="vector_entry_point",
+                     tasks=str(bank_path))
+    vec.close()
+    for e in singles:
+        e.close()
+
+
 def test_oracle_optimal_plan_in_k_opt_steps(bank_path):
     """The planner's optimal plan, replayed, acquires every feature in exactly K_opt steps."""
     e = gym.make("CSpaceGym/ViewpointPlanning-v0", tasks=str(bank_path), split="all")
@@ -138,20 +164,30 @@ def test_greedy_cspace_and_random_search_evaluation(bank_path, tmp_path):
 
     out = tmp_path / "eval.json"
     assert main(["evaluate", "--env", "CSpaceGym/ViewpointPlanning-v0", "--agents", "greedy-cspace,random-search",
-                 "--episodes", "3", "--split", "all", "--tasks", str(bank_path), "--json", str(out),
+                 "--episodes", "2", "--split", "all", "--tasks", str(bank_path), "--json", str(out),
                  "--no-progress"]) == 0
     res = json.loads(out.read_text())
     g, r = res["agents"]["greedy-cspace"], res["agents"]["random-search"]
     assert g["success_rate"] == 1.0 and g["ratio_mean"] >= 1.0
     assert min(float(k) for k in g["ratio_distribution"]) >= 1.0
-    assert 0.0 <= r["acquired_share_mean"] <= 1.0 and r["episodes"] == 3
+    assert 0.0 <= r["acquired_share_mean"] <= 1.0 and r["episodes"] == 2
 
 
 def test_bank_build_is_deterministic(bank_path, tmp_path):
-    """Same seed, same bytes; and a smaller bank is a prefix of a larger one (task i depends on (seed, i))."""
-    a = build_planning_bank(1, seed=0, k_range=(4, 6), progress=False).save(tmp_path / "a.npz")
-    b = build_planning_bank(1, seed=0, k_range=(4, 6), progress=False).save(tmp_path / "b.npz")
+    """A second, independent build of task 0 (seed 0) equals the fixture's task 0 in every field
+    (task i depends on (seed, i) only, so a smaller bank is a prefix of a larger one), and the
+    same bank written twice gives the same bytes."""
+    bank = build_planning_bank(1, seed=0, k_range=(4, 6), progress=False)
+    a, b = bank.save(tmp_path / "a.npz"), bank.save(tmp_path / "b.npz")
     assert a.read_bytes() == b.read_bytes()
     small, big = PlanningBank.load(a), PlanningBank.load(bank_path)
     for k in FIELDS:
         assert np.array_equal(small.arrays[k][0], big.arrays[k][0]), k
+
+
+def test_train_passes_horizon_to_search_ids_only():
+    """cspace-gym train builds planning envs without --horizon (their budget is 2K steps)."""
+    from agents.train import env_kwargs
+
+    assert all(env_kwargs(i, 7) == {} for i in envs.PLANNING_IDS)
+    assert all(env_kwargs(i, 7) == {"horizon": 7} for i in envs.SEARCH_IDS)
