@@ -27,6 +27,17 @@ def reference_workload() -> None:
         a /= np.abs(a).max()
 
 
+def median_cpu_time(fn, repeat: int) -> float:
+    """Median CPU time of this process (all its threads) over ``repeat`` calls of ``fn()``, in
+    seconds: less sensitive than wall time to other jobs on a shared machine."""
+    times = []
+    for _ in range(repeat):
+        t = time.process_time()
+        fn()
+        times.append(time.process_time() - t)
+    return float(np.median(times))
+
+
 def write_json(path: str | None, figures: dict) -> None:
     """Write a benchmark's figures to ``path`` as indented JSON (the ``--json`` option of every
     script); nothing when ``path`` is None."""

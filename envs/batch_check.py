@@ -36,6 +36,7 @@ Per pose and device (world pose ``T = P T_rd`` of device d, points ``y = (g - o)
 """
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,47 +45,16 @@ from cspace_gym.spaces.workspace import ShellRegion
 from cspace_gym.transforms import incidence_angle
 
 from .analytic import AnalyticCheck, Constraint, group_of
+from .envelope import envelope_max, envelope_start
 
 
 
-def envelope_max(num: np.ndarray, den: np.ndarray) -> np.ndarray:
-    """``max_{t in [0, 1]} min_f (num_f - t den_f)`` over the FIRST axis of (F, k) arrays, exactly.
-
-    The lower envelope of the facet depths along a segment is concave and piecewise linear, so
-    its maximum is found by walking it from t = 0 (a simplex pivot per kink): the active line
-    ``a`` (smallest depth, and among ties the one falling fastest) is followed while it rises
-    (``den_a < 0``) until the first line falling faster crosses it; the walk stops where the new
-    active line falls or at t = 1. Each pivot is O(F) and strictly increases ``den_a``, so at
-    most F pivots (almost always none: a segment from a surface point stops at t = 0). Same
-    value as the O(F^2) all-pairs form of :class:`cspace_gym.spaces.occlusion_check.OcclusionTest`
-    (tested). Facets first: numpy reduces across rows much faster than along short rows."""
-    num = np.ascontiguousarray(num, float)
-    den = np.ascontiguousarray(den, float)
-    m0 = num.min(axis=0)
-    d_act = np.where(num <= m0, den, -np.inf).max(axis=0)   # fastest-falling active line at t = 0
-    out = m0.copy()                                   # d_act >= 0: the envelope falls from t = 0
-    idx = np.flatnonzero(d_act < 0)
-    if not len(idx):
-        return out
-    n_, d_ = num[:, idx].T, den[:, idx].T             # the few rising ones, (k', F)
-    r = np.arange(len(idx))
-    a = np.argmax(np.where(n_ <= m0[idx, None], d_, -np.inf), axis=1)
-    t = np.zeros(len(idx))
-    while len(idx):
-        na, da = n_[r, a], d_[r, a]
-        steeper = d_ > da[:, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tf = np.where(steeper, (n_ - na[:, None]) / (d_ - da[:, None]), np.inf)
-        tf = np.maximum(tf, t[:, None])               # rounding never walks back
-        t_next = tf.min(axis=1)
-        end = t_next >= 1.0                           # no kink before t = 1: the end point
-        out[idx[end]] = (na - da)[end]
-        b = np.argmax(np.where(tf <= t_next[:, None], d_, -np.inf), axis=1)
-        top = ~end & (d_[r, b] >= 0)                  # the new active line falls: the maximum
-        out[idx[top]] = (na - t_next * da)[top]
-        go = ~end & ~top
-        idx, a, t, n_, d_ = idx[go], b[go], t_next[go], n_[go], d_[go]
-        r = np.arange(len(idx))
+def _rows_dot(y: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """``y @ A^T`` for stacks of tiny matrices, y (..., K, 3) and A (..., R, 3) -> (..., K, R),
+    as three broadcast products (numpy's stacked matmul pays per 3-wide matrix)."""
+    out = y[..., 0:1] * A[..., None, :, 0]
+    out += y[..., 1:2] * A[..., None, :, 1]
+    out += y[..., 2:3] * A[..., None, :, 2]
     return out
 
 
@@ -108,6 +78,8 @@ class _Packed:
     pair_G: np.ndarray               # (q, 3) segment starts
     pair_c: np.ndarray               # (q, 3) bounding sphere centres
     pair_r: np.ndarray               # (q,) radii
+    pair_m0: np.ndarray              # (q,) the envelope's value at t = 0 (min_f num_f)
+    pair_act: np.ndarray             # (q, T, 3) the facets active at t = 0 (ties; repeated to T)
     buried: bool
     shell: ShellRegion | None
     check: AnalyticCheck             # for non-shell workspaces
@@ -166,9 +138,11 @@ def pack(check: AnalyticCheck) -> _Packed:
         pc.append(np.broadcast_to(c, (P, 3)))
         pr.append(np.full(P, r))
     cat = (lambda xs, shape: np.concatenate(xs) if xs else np.zeros(shape))
+    pair_A, pair_num = cat(pa, (0, fc, 3)), cat(pn, (0, fc))
+    m0, act = envelope_start(pair_A, pair_num)
     return _Packed(tuple(keys), tuple(layout), np.asarray(check.points, float), np.asarray(check.normals, float),
                    np.stack(T_rd), A, b, A2, b2, sup, np.array(max_inc),
-                   cat(pa, (0, fc, 3)), cat(pn, (0, fc)), cat(pg, (0, 3)), cat(pc, (0, 3)), cat(pr, (0,)),
+                   pair_A, pair_num, cat(pg, (0, 3)), cat(pc, (0, 3)), cat(pr, (0,)), m0, act,
                    bool(check.occlusion.buried), shell, check)
 
 
@@ -186,6 +160,7 @@ class BatchCheck:
         self._slots: list[_Packed | None] = [None] * self.n
         self._arrays = None              # padded arrays, rebuilt lazily after set_task
         self._dirty: set[int] = set()
+        self._pack_cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
     @property
     def keys(self) -> tuple:
@@ -199,7 +174,9 @@ class BatchCheck:
         robot workspace kind: the sub-envs of one vector env share the base scene."""
         if not 0 <= i < self.n:
             raise IndexError(f"BatchCheck: slot {i} outside [0, {self.n})")
-        p = pack(check)
+        p = self._pack_cache.get(check)
+        if p is None:                 # a task met again (a bank's, a fixed id's) is packed once
+            p = self._pack_cache[check] = pack(check)
         for other in self._slots:
             if other is not None and (other.keys != p.keys or other.layout != p.layout):
                 raise ValueError(f"BatchCheck.set_task: slot {i} has constraints {p.keys}, another slot "
@@ -253,7 +230,8 @@ class BatchCheck:
         in their number of pairs), facets padded to the largest count; a slot without pairs gets
         one far-away dummy pair (its margin is set to inf)."""
         Fc = a["cap"]["Fc"]
-        A, num, G, w, r, start = [], [], [], [], [], []
+        T = max(s.pair_act.shape[1] for s in self._slots)
+        A, num, G, w, r, m0, act, start = [], [], [], [], [], [], [], []
         k = 0
         for s in self._slots:
             start.append(k)
@@ -263,16 +241,25 @@ class BatchCheck:
                 G.append(s.pair_G)
                 w.append(s.pair_c - s.pair_G)
                 r.append(s.pair_r)
+                m0.append(s.pair_m0)
+                act.append(_pad_rows(s.pair_act, T, axis=1))
             else:
                 A.append(np.broadcast_to([1.0, 0.0, 0.0], (1, Fc, 3)))
                 num.append(np.ones((1, Fc)))
                 G.append(np.zeros((1, 3)))
                 w.append(np.full((1, 3), 1e12))
                 r.append(np.ones(1))
+                m0.append(np.ones(1))
+                act.append(np.broadcast_to([1.0, 0.0, 0.0], (1, T, 3)))
             k += len(G[-1])
         A = np.concatenate(A)
-        a["rag_Axyz"] = [np.ascontiguousarray(A[..., j]) for j in range(3)]      # (P, Fc) each
-        a["rag_num"] = np.concatenate(num)
+        # facets first, (Fc, P): the envelope reduces over facets, and gathering the columns of
+        # the hit pairs gives (Fc, k) arrays with no transposed copy
+        a["rag_AxyzT"] = [np.ascontiguousarray(A[..., j].T) for j in range(3)]   # (Fc, P) each
+        a["rag_numT"] = np.ascontiguousarray(np.concatenate(num).T)               # (Fc, P)
+        a["rag_m0"] = np.concatenate(m0)                                          # (P,) (envelope_start)
+        act = np.concatenate(act)
+        a["rag_actT"] = [np.ascontiguousarray(act[..., j].T) for j in range(3)]  # (T, P) each
         a["rag_G"] = np.ascontiguousarray(np.concatenate(G).T)                    # (3, P)
         a["rag_w"] = np.ascontiguousarray(np.concatenate(w).T)[:, :, None]        # (3, P, 1)
         a["rag_r"] = np.concatenate(r)[:, None]
@@ -315,11 +302,11 @@ class BatchCheck:
         T = P[:, None] @ a["T_rd"]                                # (N, D, 4, 4) device poses
         R, o = T[..., :3, :3], T[..., :3, 3]
         y = np.matmul(a["points"][:, None] - o[:, :, None], R)    # (N, D, K, 3) device-frame points
-        slack = a["b"][:, :, None] - y @ np.swapaxes(a["A"], -1, -2)        # (N, D, K, R)
+        slack = a["b"][:, :, None] - _rows_dot(y, a["A"])          # (N, D, K, R)
         m_fr = slack.min(axis=(2, 3))
         has_depth = any(lay[1] for lay in s0.layout)
         if has_depth:
-            slack2 = a["b2"][:, :, None] - y @ np.swapaxes(a["A2"], -1, -2)
+            slack2 = a["b2"][:, :, None] - _rows_dot(y, a["A2"])
             m_de = slack2.min(axis=(2, 3))
         if any(lay[2] for lay in s0.layout):
             m_kin = (slack - a["supA"][:, :, None]).min(axis=(2, 3))
@@ -347,25 +334,69 @@ class BatchCheck:
     def _occlusion(self, a: dict, o: np.ndarray) -> np.ndarray:
         """(N, D) occlusion margins (see the module doc). Pairs of all slots in one ragged list,
         components first: (3, P, D)."""
-        oc = np.moveaxis(o, -1, 0)[:, a["rag_slot"]]              # (3, P, D) device origins per pair
-        d = oc - a["rag_G"][:, :, None]                           # segments g -> o
+        D = o.shape[1]
+        buf = self._buffers(a, D)                                  # work arrays reused step to step
+        d, dd, t, x = buf["d"], buf["dd"], buf["t"], buf["x"]
+        np.take(np.ascontiguousarray(np.moveaxis(o, -1, 0)), a["rag_slot"], axis=1, out=d)   # (3, P, D) origins
+        d -= a["rag_G"][:, :, None]                               # segments g -> o
         w = a["rag_w"]                                            # sphere centre - g
-        dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-        t = np.clip((d[0] * w[0] + d[1] * w[1] + d[2] * w[2]) / np.maximum(dd, 1e-300), 0.0, 1.0)
-        q0, q1, q2 = t * d[0] - w[0], t * d[1] - w[1], t * d[2] - w[2]
-        seg = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2) - a["rag_r"]  # (P, D) clearance from the sphere
-        D = seg.shape[1]
+        np.multiply(d[0], d[0], out=dd)                           # dd = |d|^2
+        dd += np.multiply(d[1], d[1], out=x)
+        dd += np.multiply(d[2], d[2], out=x)
+        np.multiply(d[0], w[0], out=t)                            # t = clip(d . w / |d|^2, 0, 1)
+        t += np.multiply(d[1], w[1], out=x)
+        t += np.multiply(d[2], w[2], out=x)
+        t /= np.maximum(dd, 1e-300, out=dd)
+        np.clip(t, 0.0, 1.0, out=t)
+        seg = np.zeros_like(dd)                                   # |t d - w| - r: clearance from the sphere
+        for j in range(3):
+            np.multiply(t, d[j], out=x)
+            x -= w[j]
+            seg += np.multiply(x, x, out=x)
+        np.sqrt(seg, out=seg)
+        seg -= a["rag_r"]                                         # (P, D)
         idx = np.flatnonzero(seg <= 0)                        # segments that meet their sphere
         if len(idx):
             pair = idx // D
-            dx, dy, dz = (np.take(d[j].reshape(-1), idx)[:, None] for j in range(3))
-            Ax, Ay, Az = (np.take(x, pair, axis=0) for x in a["rag_Axyz"])     # (k, Fc) each
-            den = Ax * dx + Ay * dy + Az * dz
-            seg.reshape(-1)[idx] = -envelope_max(np.take(a["rag_num"], pair, axis=0).T, den.T)
+            dx, dy, dz = (np.take(d[j].reshape(-1), idx) for j in range(3))
+            Ax, Ay, Az = (np.take(x, pair, axis=1) for x in a["rag_actT"])      # (T, k) active facets
+            d_act = (Ax * dx + Ay * dy + Az * dz).max(axis=0)
+            out = np.take(a["rag_m0"], pair)
+            rise = np.flatnonzero(d_act < 0)          # the envelope rises from t = 0: walk it
+            flat = seg.reshape(-1)
+            flat[idx] = -out
+            if len(rise):
+                pr = pair[rise]
+                Ax, Ay, Az = (np.take(x, pr, axis=1) for x in a["rag_AxyzT"])  # (Fc, k') each
+                den = Ax * dx[rise] + Ay * dy[rise] + Az * dz[rise]
+                num = np.take(a["rag_numT"], pr, axis=1)
+                # only the slot's smallest margin is returned: a rising segment whose lower bound
+                # -min_f max(num_f, num_f - den_f) (each facet line's top over [0, 1]) is not
+                # below the smallest margin of the slot's other pairs cannot change it (kept at
+                # its bound); the others walk the envelope
+                lower = -np.maximum(num, num - den).min(axis=0)
+                flat[idx[rise]] = np.inf
+                ub = np.minimum.reduceat(seg, a["rag_start"], axis=0)           # (N, D) without them
+                slot = np.take(a["rag_slot"], pr)
+                walk = np.flatnonzero(lower < ub[slot, idx[rise] % D])
+                flat[idx[rise]] = lower
+                if len(walk):
+                    flat[idx[rise[walk]]] = -envelope_max(num[:, walk], den[:, walk])
         m = np.minimum.reduceat(seg, a["rag_start"], axis=0)     # (N, D): min over each slot's pairs
         m[a["no_pairs"]] = np.inf
         m[a["buried"]] = -np.inf
         return m
+
+    @staticmethod
+    def _buffers(a: dict, D: int) -> dict:
+        """Work arrays of :meth:`_occlusion` for the current ragged pairs (P of them), kept in
+        the packed arrays (rebuilt with them): no large temporary is allocated per step."""
+        P = len(a["rag_m0"])
+        if a.get("buf_shape") != (P, D):
+            a["buf_shape"] = (P, D)
+            a["buf"] = {"d": np.empty((3, P, D)), "dd": np.empty((P, D)), "t": np.empty((P, D)),
+                        "x": np.empty((P, D))}
+        return a["buf"]
 
     def _workspace(self, P: np.ndarray) -> np.ndarray:
         out = np.empty(self.n)
