@@ -187,7 +187,7 @@ def test_bank_build_is_deterministic(bank_path, tmp_path):
 
 def test_train_passes_horizon_to_search_ids_only():
     """cspace-gym train builds planning envs without --horizon (their budget is 2K steps)."""
-    from agents.train import _horizon_kwargs
+    from agents.train import env_kwargs
 
-    assert all(_horizon_kwargs(i, 7) == {} for i in envs.PLANNING_IDS)
-    assert all(_horizon_kwargs(i, 7) == {"horizon": 7} for i in envs.SEARCH_IDS)
+    assert all(env_kwargs(i, 7) == {} for i in envs.PLANNING_IDS)
+    assert all(env_kwargs(i, 7) == {"horizon": 7} for i in envs.SEARCH_IDS)
