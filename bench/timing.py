@@ -8,14 +8,18 @@ import time
 import numpy as np
 
 
-def median_time(fn, repeat: int) -> float:
-    """Median wall time of ``fn()`` over ``repeat`` calls, in seconds."""
+def _median_of(clock, fn, repeat: int) -> float:
     times = []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = clock()
         fn()
-        times.append(time.perf_counter() - t)
+        times.append(clock() - t)
     return float(np.median(times))
+
+
+def median_time(fn, repeat: int) -> float:
+    """Median wall time of ``fn()`` over ``repeat`` calls, in seconds."""
+    return _median_of(time.perf_counter, fn, repeat)
 
 
 def reference_workload() -> None:
@@ -30,12 +34,7 @@ def reference_workload() -> None:
 def median_cpu_time(fn, repeat: int) -> float:
     """Median CPU time of this process (all its threads) over ``repeat`` calls of ``fn()``, in
     seconds: less sensitive than wall time to other jobs on a shared machine."""
-    times = []
-    for _ in range(repeat):
-        t = time.process_time()
-        fn()
-        times.append(time.process_time() - t)
-    return float(np.median(times))
+    return _median_of(time.process_time, fn, repeat)
 
 
 def write_json(path: str | None, figures: dict) -> None:
