@@ -5,6 +5,7 @@ temporary file renamed into place)."""
 from __future__ import annotations
 
 import io
+import json
 import os
 import zipfile
 from pathlib import Path
@@ -30,3 +31,34 @@ def write_npz(path, members: dict[str, np.ndarray]) -> Path:
             z.writestr(info, buf.getvalue())
     os.replace(tmp, path)
     return path
+
+
+def read_npz(path, what: str, fields, version: int, rebuild: str) -> tuple[dict, dict[str, np.ndarray]]:
+    """``(meta, arrays)`` of a file written by :func:`write_npz` with a ``format_version`` and a
+    JSON ``meta`` member: ``arrays`` holds ``fields``. One ``ValueError`` that names the file
+    ("<what> <path>: ...") when it is missing, of another format version (``rebuild``: how to
+    make a new one), lacks a field, or is truncated or corrupt. Dtypes and shapes are the
+    caller's to check."""
+    path = Path(path)
+    where = f"{what} {path}"
+    if not path.is_file():
+        raise ValueError(f"{where}: no such file ({rebuild})")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            names = set(z.files)
+            if "format_version" not in names or "meta" not in names:
+                raise ValueError(f"{where}: not a {what} (no format_version / meta)")
+            found = int(z["format_version"])
+            if found != version:
+                raise ValueError(f"{where}: format version {found}, this cspace-gym reads version {version}; "
+                                 f"{rebuild}")
+            meta = json.loads(str(z["meta"]))
+            missing = sorted(set(fields) - names)
+            if missing:
+                raise ValueError(f"{where}: missing fields {missing}")
+            arrays = {k: z[k] for k in fields}
+    except ValueError:
+        raise
+    except (zipfile.BadZipFile, OSError, EOFError, KeyError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{where}: truncated or corrupt file ({type(exc).__name__}: {exc})") from None
+    return meta, arrays

@@ -45,7 +45,6 @@ import json
 import os
 import sys
 import time
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -56,7 +55,7 @@ from cspace_gym.planning.orientations import CONE_SHARE, DEFAULT_CONE_DEG, cone_
 from cspace_gym.scene import load_scene
 from cspace_gym.transforms import euler_zyx, make_transform
 
-from .npz_file import write_npz
+from .npz_file import read_npz, write_npz
 from .action import disk, undisk
 from .task_bank import SPLIT_CUTS, SPLITS, split_of
 
@@ -191,23 +190,8 @@ class PlanningBank:
         """Read a planning bank; one ``ValueError`` naming the file and the reason otherwise."""
         path = Path(path)
         where = f"planning bank {path}"
-        if not path.is_file():
-            raise ValueError(f"{where}: no such file (build one with envs.planning_tasks.build_planning_bank)")
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                if "format_version" not in z.files or "meta" not in z.files:
-                    raise ValueError(f"{where}: not a planning bank (no format_version / meta)")
-                if int(z["format_version"]) != FORMAT_VERSION:
-                    raise ValueError(f"{where}: format version {int(z['format_version'])}, expected {FORMAT_VERSION}")
-                meta = json.loads(str(z["meta"]))
-                missing = sorted(set(FIELDS) - set(z.files))
-                if missing:
-                    raise ValueError(f"{where}: missing fields {missing}")
-                arrays = {k: z[k] for k in FIELDS}
-        except ValueError:
-            raise
-        except (zipfile.BadZipFile, OSError, EOFError, KeyError, json.JSONDecodeError) as exc:
-            raise ValueError(f"{where}: truncated or corrupt file ({type(exc).__name__}: {exc})") from None
+        meta, arrays = read_npz(path, "planning bank", FIELDS, FORMAT_VERSION,
+                                "build one with envs.planning_tasks.build_planning_bank")
         n = len(arrays["n_features"])
         for k, (dtype, shape) in FIELDS.items():
             if arrays[k].dtype != np.dtype(dtype) or arrays[k].shape != (n, *shape):

@@ -65,7 +65,6 @@ import hashlib
 import json
 import os
 import sys
-import zipfile
 from dataclasses import replace
 from pathlib import Path
 
@@ -75,7 +74,7 @@ from cspace_gym.feature import Feature
 
 from .action import ActionMap
 from .analytic import AnalyticCheck, StoredOcclusionTest
-from .npz_file import write_npz
+from .npz_file import read_npz, write_npz
 from .observation import MAX_FEATURES, MAX_OCCLUDERS
 from .stored_task import StoredTask
 from .tasks import FAMILIES, REACH_SAMPLES, Task, base_scene, task_from_parts, task_scene
@@ -322,26 +321,8 @@ class TaskBank:
         """Read a bank file; one ``ValueError`` naming the file and the reason otherwise."""
         path = Path(path)
         where = f"task bank {path}"
-        if not path.is_file():
-            raise ValueError(f"{where}: no such file (build one with `cspace-gym tasks build`)")
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                names = set(z.files)
-                if "format_version" not in names or "meta" not in names:
-                    raise ValueError(f"{where}: not a task bank (no format_version / meta)")
-                version = int(z["format_version"])
-                if version != FORMAT_VERSION:
-                    raise ValueError(f"{where}: format version {version}, this cspace-gym reads version "
-                                     f"{FORMAT_VERSION}; rebuild it with `cspace-gym tasks build`")
-                meta = json.loads(str(z["meta"]))
-                missing = sorted((set(FIELDS) | set(RAGGED)) - names)
-                if missing:
-                    raise ValueError(f"{where}: missing fields {missing}")
-                arrays = {k: z[k] for k in (*FIELDS, *RAGGED)}
-        except ValueError:
-            raise
-        except (zipfile.BadZipFile, OSError, EOFError, KeyError, json.JSONDecodeError) as exc:
-            raise ValueError(f"{where}: truncated or corrupt file ({type(exc).__name__}: {exc})") from None
+        meta, arrays = read_npz(path, "task bank", (*FIELDS, *RAGGED), FORMAT_VERSION,
+                                "build one with `cspace-gym tasks build`")
         n = len(arrays["p"])
         for k, (dtype, shape) in FIELDS.items():
             arr = arrays[k]
