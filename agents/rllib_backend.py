@@ -45,8 +45,8 @@ from dataclasses import asdict
 import numpy as np
 
 from .evaluate import TEST_SEED_BASE, VALIDATION_SEED_BASE
-from .train import (TrainConfig, append_csv_row, atomic_write_json, env_kwargs, evaluate_policy, make_logger,
-                    run_state, train_seed)
+from .train import append_csv_row, atomic_write_json, env_kwargs, evaluate_policy, make_logger, train_seed
+from .train_config import TrainConfig, run_state
 
 ENV_NAME = "cspace_gym_rllib_env"
 CONNECT_TIMEOUT_S = 3.0

@@ -10,6 +10,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import envs  # noqa: F401
 from agents import train as T
+from agents import train_config as C
 from agents.cli import main
 
 FIXED = "CSpaceGym/ViewpointSearch-v0"
@@ -47,19 +48,19 @@ def test_every_field_is_an_option_with_the_dataclass_default_and_help():
 
 def test_resume_check_covers_exactly_the_fixed_fields():
     cfg = T.TrainConfig("ppo", FIXED, 100, "o")
-    saved = T.fixed_settings(cfg)
+    saved = C.fixed_settings(cfg)
     assert set(saved) == {f.name for f in fields(cfg) if f.metadata["fixed"]}
     assert {"algo", "env", "horizon", "gamma", "net_arch", "batch_size"} <= set(saved)
-    assert T.resume_mismatch(cfg, saved) == []
+    assert C.resume_mismatch(cfg, saved) == []
     other = T.TrainConfig("ppo", FIXED, 999, "elsewhere", seed=3, eval_every=5, n_envs=1)   # free settings
-    assert T.resume_mismatch(other, saved) == []
+    assert C.resume_mismatch(other, saved) == []
     changed = T.TrainConfig("ppo", FIXED, 100, "o", gamma=0.5, net_arch=(8,), horizon=1)
-    diff = T.resume_mismatch(changed, saved)
+    diff = C.resume_mismatch(changed, saved)
     assert len(diff) == 3 and any(d.startswith("--gamma: checkpoint 0.99") for d in diff)
     assert any(d.startswith("--net-arch: checkpoint [256, 256], requested [8]") for d in diff)
     # an older state.json without a key was written with the field's default
-    assert T.resume_mismatch(cfg, {"algo": "ppo", "env": FIXED}) == []
-    assert T.resume_mismatch(changed, {"algo": "ppo", "env": FIXED}) == diff
+    assert C.resume_mismatch(cfg, {"algo": "ppo", "env": FIXED}) == []
+    assert C.resume_mismatch(changed, {"algo": "ppo", "env": FIXED}) == diff
 
 
 def test_tensorboard_files_go_under_tb(tmp_path, monkeypatch):
