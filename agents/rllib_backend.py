@@ -45,7 +45,8 @@ from dataclasses import asdict
 import numpy as np
 
 from .evaluate import TEST_SEED_BASE, VALIDATION_SEED_BASE
-from .train import append_csv_row, atomic_write_json, env_kwargs, evaluate_policy, make_logger, train_seed
+from .train import (append_csv_row, atomic_write_json, env_kwargs, evaluate_policy, make_logger, time_limit_reached,
+                    train_seed)
 from .train_config import TrainConfig, run_state
 
 ENV_NAME = "cspace_gym_rllib_env"
@@ -275,8 +276,7 @@ def train_rllib(cfg: TrainConfig, resume: bool = False, progress: bool = True) -
         next_ckpt = (done // cfg.checkpoint_every + 1) * cfg.checkpoint_every
         it = 0
         while done < cfg.steps:
-            if cfg.time_limit and state["wall_s"] + time.perf_counter() - state["t0"] >= cfg.time_limit:
-                state["stopped_by_time_limit"] = True
+            if time_limit_reached(cfg, state):
                 break
             t = time.perf_counter()
             res = algo.train()

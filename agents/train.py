@@ -182,6 +182,15 @@ def save_model_atomic(model, path: str) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def time_limit_reached(cfg: TrainConfig, state: dict) -> bool:
+    """True (and ``state["stopped_by_time_limit"]`` set) once the run's wall time, resumed parts
+    included, has reached ``--time-limit`` (never when it is 0)."""
+    if cfg.time_limit and state["wall_s"] + time.perf_counter() - state["t0"] >= cfg.time_limit:
+        state["stopped_by_time_limit"] = True
+        return True
+    return False
+
+
 # ---------------------------------------------------------------------------- callback
 def _callback(cfg: TrainConfig, out: str, eval_env, state: dict, progress: bool):
     from stable_baselines3.common.callbacks import BaseCallback
@@ -206,8 +215,7 @@ def _callback(cfg: TrainConfig, out: str, eval_env, state: dict, progress: bool)
             if self.num_timesteps >= self.next_ckpt:
                 self.next_ckpt += cfg.checkpoint_every
                 checkpoint(self.model, cfg, out, state)
-            if cfg.time_limit and state["wall_s"] + time.perf_counter() - state["t0"] >= cfg.time_limit:
-                state["stopped_by_time_limit"] = True
+            if time_limit_reached(cfg, state):
                 return False          # sb3 ends learn(); train() still checkpoints and evaluates
             return True
 
