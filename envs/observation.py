@@ -9,6 +9,11 @@
     (centre in the *task frame*, the frame of the action: x, y across the target, z along its
     normal, m; radius / 100 mm; valid), padded. Task-frame coordinates make "which way to move
     away from a blocker" the same function of the observation for every feature pose.
+``sight`` (SIGHT_SIZE,) = (121,)
+    the targets' view of the scene (:mod:`envs.sight`): per direction of a fixed 11 x 11 fan in
+    the task frame, the share of the targets' surface points whose line of sight that way misses
+    every body (1: all see out). Where the spheres say where the bodies are, this says which
+    lines of sight they block (the occlusion C-space C6, sampled from the feature's side).
 ``sensor_pose`` (12,)
     the reference device's pose reached (base frame: position in m, rotation matrix row-major).
 ``action`` (6,)
@@ -31,6 +36,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .analytic import GROUPS, SCALES, group_margins
+from .sight import SIGHT_SIZE, task_sight
 
 MAX_FEATURES = 3
 MAX_OCCLUDERS = 4
@@ -47,7 +53,8 @@ def observation_space(sensor, obs_depth: bool) -> spaces.Dict:
     box = lambda shape, lo=-10.0, hi=10.0: spaces.Box(lo, hi, shape, np.float32)  # noqa: E731
     d = {"features": box((MAX_FEATURES * 13,)), "occluders": box((MAX_OCCLUDERS * 5,)), "sensor_pose": box((12,)),
          "action": box((6,), -1.0, 1.0), "constraints": box((len(GROUPS),), -1.0, 1.0),
-         "margins": box((len(GROUPS),), -1.0, 1.0), "orientation_bounds": box((2,), 0.0, 2.0)}
+         "margins": box((len(GROUPS),), -1.0, 1.0), "orientation_bounds": box((2,), 0.0, 2.0),
+         "sight": box((SIGHT_SIZE,), 0.0, 1.0)}
     if obs_depth:
         d["depth"] = box((depth_height(sensor), DEPTH_W), 0.0, 1.0)
     return spaces.Dict(d)
@@ -76,7 +83,8 @@ def task_part(task) -> dict:
     for i, (_, c, r) in enumerate(spheres[:MAX_OCCLUDERS]):
         O[i] = np.concatenate([R.T @ (c - t) / 1000.0, [r / 100.0, 1.0]])
     return {"features": np.clip(F, -10, 10).ravel(), "occluders": np.clip(O, -10, 10).ravel(),
-            "orientation_bounds": np.array([amap.tilt_max / 90.0, amap.alpha_range / 180.0], np.float32)}
+            "orientation_bounds": np.array([amap.tilt_max / 90.0, amap.alpha_range / 180.0], np.float32),
+            "sight": task_sight(task)}
 
 
 def outcome_vectors(outcome: dict | None, margins: dict | None) -> tuple[np.ndarray, np.ndarray]:

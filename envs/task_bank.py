@@ -53,7 +53,7 @@ Default bank (:func:`default_bank`)
     ``$XDG_CACHE_HOME/cspace-gym``, else ``~/.cache/cspace-gym``), family ``graded``,
     :data:`DEFAULT_N` tasks (``$CSPACE_GYM_DEFAULT_N`` overrides: the test suite uses a small
     one), seed 0, with a progress bar; a lock file serialises concurrent first uses. A default
-    bank of format version 1 of the same generator, family, size and seed in the cache is
+    bank of an older format version of the same generator, family, size and seed in the cache is
     upgraded instead (:func:`envs.task_build.upgrade_bank`: the same bytes as a build, about a
     tenth of the time).
     ``cspace-gym tasks build --default --workers 2`` builds it ahead, on both cores. Measured build time: see the README (task bank section).
@@ -76,12 +76,14 @@ from .action import ActionMap
 from .analytic import AnalyticCheck, StoredOcclusionTest
 from .npz_file import read_npz, write_npz
 from .observation import MAX_FEATURES, MAX_OCCLUDERS
+from .sight import SIGHT_SIZE
 from .stored_task import StoredTask
 from .tasks import FAMILIES, REACH_SAMPLES, Task, base_scene, task_from_parts, task_scene
 
 #: Version 2 stores the occlusion groups, the action frame and the observation part (version 1
-#: rebuilt the analytic check of a task on its first draw: tens of milliseconds).
-FORMAT_VERSION = 2
+#: rebuilt the analytic check of a task on its first draw: tens of milliseconds); version 3 adds
+#: the observation's sight map (:mod:`envs.sight`).
+FORMAT_VERSION = 3
 #: Bumped whenever the generator or the statistics change what a given (family, seed) produces.
 GENERATOR_VERSION = 2
 LEVELS = ("easy", "medium", "hard")
@@ -122,6 +124,7 @@ FIELDS = {
     "action_frame": ("float64", (4, 4)), "occ_buried": ("bool", ()), "n_groups": ("int64", ()),
     "obs_features": ("float32", (MAX_FEATURES * 13,)), "obs_occluders": ("float32", (MAX_OCCLUDERS * 5,)),
     "obs_bounds": ("float32", (2,)), "patch_half": ("float64", (MAX_F, 3)), "patch_pose": ("float64", (MAX_F, 4, 4)),
+    "obs_sight": ("float32", (SIGHT_SIZE,)),
 }
 #: The occlusion groups of all tasks, task after task (ragged): name -> (dtype, shape after the
 #: first axis, what the first axis counts).
@@ -243,7 +246,7 @@ class TaskBank:
         check = AnalyticCheck(scene, feats, occlusion=StoredOcclusionTest(scene.sensor, self.groups(i),
                                                                           bool(a["occ_buried"][i])))
         observed = {"features": a["obs_features"][i], "occluders": a["obs_occluders"][i],
-                    "orientation_bounds": a["obs_bounds"][i]}
+                    "orientation_bounds": a["obs_bounds"][i], "sight": a["obs_sight"][i]}
         task = StoredTask(lambda: task_from_parts(self.base(), feats, occ, tilt, alpha, int(a["mc_seed"][i]),
                                                   fam, key=key),
                           kind="randomised", scene=None, targets=feats, action_map=amap, key=key,
@@ -376,11 +379,12 @@ def default_bank(family: str = DEFAULT_FAMILY, n: int | None = None, seed: int =
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path.with_suffix(".lock"), "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)          # another process may be building it
-        old = default_bank_path(family, n, seed, format_version=1)
-        if not path.is_file() and old.is_file():     # same tasks, older format: add the derived fields
-            print(f"cspace-gym: upgrading the default task bank {old} to format version {FORMAT_VERSION} "
-                  f"into {path}; this happens once", file=sys.stderr)
-            upgrade_bank(old, progress=progress).save(path)
+        for version in range(FORMAT_VERSION - 1, 0, -1):  # same tasks, older format: add the derived fields
+            old = default_bank_path(family, n, seed, format_version=version)
+            if not path.is_file() and old.is_file():
+                print(f"cspace-gym: upgrading the default task bank {old} to format version {FORMAT_VERSION} "
+                      f"into {path}; this happens once", file=sys.stderr)
+                upgrade_bank(old, progress=progress).save(path)
         if not path.is_file():
             print(f"cspace-gym: building the default task bank ({n} {family} tasks, seed {seed}) into {path}; "
                   "this happens once", file=sys.stderr)

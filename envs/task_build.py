@@ -11,6 +11,7 @@ import time
 import numpy as np
 
 from .observation import task_part
+from .sight import task_sight
 from .task_bank import (DEFAULT_FAMILY, DEFAULT_N, FAMILY_NAMES, FIELDS, GENERATOR_VERSION, GRADED, LEVEL_BOUNDS, LEVELS, MAX_ATTEMPTS,
                         MAX_F, MC_SAMPLES, MC_SAMPLES_FINE, RAGGED, SPLIT_CUTS, SPLITS, KIND_CODES, BUILD_CHUNK, TaskBank,
                         check_choice, level_of, split_of)
@@ -154,9 +155,11 @@ def _row(task: Task, st: dict, attempt: int, fam: int, split: str) -> dict:
     return r
 
 
-#: Fields of :data:`FIELDS` derived from a task's parts (new in format version 2).
+#: Fields of :data:`FIELDS` derived from a task's parts (new in format versions 2 and 3).
 DERIVED = ("action_frame", "occ_buried", "n_groups", "obs_features", "obs_occluders", "obs_bounds", "patch_half",
-           "patch_pose")
+           "patch_pose", "obs_sight")
+#: What :func:`upgrade_bank` adds to a file of an older format version.
+UPGRADE = {1: (*DERIVED, *RAGGED), 2: ("obs_sight",)}
 
 
 def _derived(task: Task) -> dict:
@@ -169,7 +172,7 @@ def _derived(task: Task) -> dict:
         half[j], pose[j] = patches[f.name][1], patches[f.name][2]
     return {"action_frame": task.action_map.frame, "occ_buried": occ.buried, "n_groups": len(occ.groups),
             "obs_features": obs["features"], "obs_occluders": obs["occluders"], "obs_bounds": obs["orientation_bounds"],
-            "patch_half": half, "patch_pose": pose}
+            "patch_half": half, "patch_pose": pose, "obs_sight": obs["sight"]}
 
 
 def _ragged(task: Task) -> dict:
@@ -183,42 +186,51 @@ def _ragged(task: Task) -> dict:
 
 
 def upgrade_bank(path, progress: bool = True) -> TaskBank:
-    """A bank of format version 1 (no stored occlusion groups, action frames or observation
-    parts) brought to the current format: the derived fields are computed from each task's
-    stored parts, exactly as a build computes them, so the result has the same bytes as a
-    fresh build of the same family, size and seed (tested), at a fraction of its cost (no
-    Monte-Carlo statistics). One ``ValueError`` naming the file when it is not a version-1 bank."""
+    """A bank of an older format version brought to the current one: the fields the old file
+    lacks (:data:`UPGRADE`: version 1 stored no occlusion groups, action frames or observation
+    parts; version 2 no sight map) are computed from each task's stored parts, exactly as a
+    build computes them, so the result has the same bytes as a fresh build of the same family,
+    size and seed (tested), at a fraction of its cost (no Monte-Carlo statistics). One
+    ``ValueError`` naming the file when it is not a bank of an older version."""
     import json
     import zipfile
     from pathlib import Path
 
     path = Path(path)
     where = f"task bank {path}"
-    old = [k for k in FIELDS if k not in DERIVED]
     try:
         with np.load(path, allow_pickle=False) as z:
-            if "format_version" not in z.files or int(z["format_version"]) != 1:
-                raise ValueError(f"{where}: not a task bank of format version 1")
-            missing = sorted(set(old) - set(z.files))
+            version = int(z["format_version"]) if "format_version" in z.files else None
+            if version not in UPGRADE:
+                raise ValueError(f"{where}: not a task bank of an older format version {sorted(UPGRADE)}")
+            new = UPGRADE[version]
+            kept = [k for k in (*FIELDS, *RAGGED) if k not in new]
+            missing = sorted(set(kept) - set(z.files))
             if missing:
                 raise ValueError(f"{where}: missing fields {missing}")
             meta = json.loads(str(z["meta"]))
-            v1 = {k: z[k] for k in old}
+            old = {k: z[k] for k in kept}
     except (zipfile.BadZipFile, OSError, EOFError, KeyError, json.JSONDecodeError) as exc:
         raise ValueError(f"{where}: truncated or corrupt file ({type(exc).__name__}: {exc})") from None
-    n = len(v1["p"])
-    arrays = {**{k: np.zeros((n, *shape), dtype) for k, (dtype, shape) in FIELDS.items()}, **v1}
-    arrays.update({k: np.zeros((0, *shape), dtype) for k, (dtype, shape, _) in RAGGED.items()})
-    arrays["n_groups"][:] = 0
+    n = len(old["p"])
+    arrays = {**{k: np.zeros((n, *shape), dtype) for k, (dtype, shape) in FIELDS.items()},
+              **{k: np.zeros((0, *shape), dtype) for k, (dtype, shape, _) in RAGGED.items()}, **old}
+    with_groups = "group_facets" in old
+    if not with_groups:
+        arrays["n_groups"][:] = 0
     parts = TaskBank(arrays, meta, str(path))           # rebuilds each task from its parts
     ragged = []
     with _progress(n, progress, "tasks upgrade") as bar:
         for i in range(n):
             task = parts.task(i, cache=False).built()    # 2 400 cached tasks' embree scenes crashed embree
-            for k, v in _derived(task).items():
-                arrays[k][i] = v
-            ragged.append(_ragged(task))
+            derived = {"obs_sight": task_sight(task)} if version == 2 else _derived(task)
+            for k in new:
+                if k in FIELDS:
+                    arrays[k][i] = derived[k]
+            if not with_groups:
+                ragged.append(_ragged(task))
             bar.update(1)
-    for k, (dtype, shape, _) in RAGGED.items():
-        arrays[k] = np.concatenate([np.asarray(r[k], dtype).reshape(-1, *shape) for r in ragged])
+    if not with_groups:
+        for k, (dtype, shape, _) in RAGGED.items():
+            arrays[k] = np.concatenate([np.asarray(r[k], dtype).reshape(-1, *shape) for r in ragged])
     return TaskBank(arrays, meta, str(path))

@@ -60,7 +60,7 @@ def test_bad_files_are_one_clear_error(bank, tmp_path):
     with zipfile.ZipFile(tmp_path / "v99.npz", "w") as z:
         for n, b in members.items():
             z.writestr(n, b)
-    with pytest.raises(ValueError, match=r"v99\.npz: format version 99, this cspace-gym reads version 2"):
+    with pytest.raises(ValueError, match=rf"v99\.npz: format version 99, this cspace-gym reads version {tb.FORMAT_VERSION}"):
         TaskBank.load(tmp_path / "v99.npz")
     del bad["p"]
     with zipfile.ZipFile(tmp_path / "v.npz") as z:
@@ -262,20 +262,27 @@ def test_stored_check_is_the_built_check(bank):
         assert t.scene is full.scene and t.check_bodies == full.check_bodies
 
 
-def test_version_1_bank_upgrades_to_the_same_bytes(bank, tmp_path):
-    """A format-1 file (no stored check) is upgraded to exactly the bytes of a build."""
+@pytest.mark.parametrize("version", [1, 2])
+def test_older_bank_upgrades_to_the_same_bytes(bank, tmp_path, version):
+    """A file of an older format (1: no stored check; 2: no sight map) is upgraded to exactly the
+    bytes of a build."""
     from envs.npz_file import write_npz
-    from envs.task_build import DERIVED, upgrade_bank
+    from envs.task_build import UPGRADE, upgrade_bank
 
     n = 4
-    small = build_bank("graded", n, 0, progress=False).save(tmp_path / "v2.npz")
-    members = {"format_version": np.array(1, np.int64), "meta": np.array(json.dumps(bank.meta, sort_keys=True))}
-    members.update({k: bank.arrays[k][:n] for k in tb.FIELDS if k not in DERIVED})
-    write_npz(tmp_path / "v1.npz", members)
-    with pytest.raises(ValueError, match="format version 1"):
-        TaskBank.load(tmp_path / "v1.npz")
-    assert sha(upgrade_bank(tmp_path / "v1.npz", progress=False).save(tmp_path / "up.npz")) == sha(small)
-    with pytest.raises(ValueError, match=r"v2\.npz: not a task bank of format version 1"):
+    small = build_bank("graded", n, 0, progress=False).save(tmp_path / "current.npz")
+    members = {"format_version": np.array(version, np.int64), "meta": np.array(json.dumps(bank.meta, sort_keys=True))}
+    members.update({k: bank.arrays[k][:n] for k in tb.FIELDS if k not in UPGRADE[version]})
+    if version > 1:             # the ragged groups of the first n tasks
+        g = int(bank.arrays["n_groups"][:n].sum())
+        f, p = int(bank.arrays["group_facets"][:g].sum()), int(bank.arrays["group_points"][:g].sum())
+        cut = {"group": g, "facet": f, "point": p}
+        members.update({k: bank.arrays[k][:cut[axis]] for k, (_, _, axis) in tb.RAGGED.items()})
+    write_npz(tmp_path / "old.npz", members)
+    with pytest.raises(ValueError, match=f"format version {version}"):
+        TaskBank.load(tmp_path / "old.npz")
+    assert sha(upgrade_bank(tmp_path / "old.npz", progress=False).save(tmp_path / "up.npz")) == sha(small)
+    with pytest.raises(ValueError, match=r"current\.npz: not a task bank of an older format version"):
         upgrade_bank(small, progress=False)
 
 
