@@ -14,7 +14,10 @@ Padding
     arithmetic appears. The capacities grow when a task needs more (the arrays are rebuilt).
     The (surface point, piece) pairs of the occlusion test are not padded: tasks differ most in
     their number (a hard task holds several features and occluders), so all slots' pairs form
-    one ragged list, reduced per slot with ``np.minimum.reduceat``.
+    one ragged list, each slot owning a contiguous range of it.
+
+The reductions are compiled loops (:mod:`envs.kernels`, numba): no (N, D, K, R) or
+(P, D) temporaries are built; incidence and workspace margins stay numpy (small arrays).
 
 Per pose and device (world pose ``T = P T_rd`` of device d, points ``y = (g - o) R`` in d's frame):
 
@@ -29,7 +32,7 @@ Per pose and device (world pose ``T = P T_rd`` of device d, points ``y = (g - o)
     (surface point, convex piece) pair of the slot (C6, exact): a segment ``[g, o]`` that misses
     the piece's bounding sphere gets its clearance from the sphere, the others minus the maximum
     of the lower envelope of the facet depths along the segment
-    (:func:`envelope_max`, computed only for those);
+    (:func:`envs.kernels.envelope_walk`, walked only where it can lower the slot's minimum);
 ``workspace``
     :meth:`cspace_gym.spaces.workspace.ShellRegion.margin` of the pose's position (C8), one call
     per distinct shell; other workspace kinds fall back to the slot's own check.
@@ -45,17 +48,10 @@ from cspace_gym.spaces.workspace import ShellRegion
 from cspace_gym.transforms import incidence_angle
 
 from .analytic import AnalyticCheck, Constraint, group_of
-from .envelope import envelope_max, envelope_start
+from .envelope import envelope_start
+from .kernels import envelope_max, occlusion_minima, slack_minima
 
-
-
-def _rows_dot(y: np.ndarray, A: np.ndarray) -> np.ndarray:
-    """``y @ A^T`` for stacks of tiny matrices, y (..., K, 3) and A (..., R, 3) -> (..., K, R),
-    as three broadcast products (numpy's stacked matmul pays per 3-wide matrix)."""
-    out = y[..., 0:1] * A[..., None, :, 0]
-    out += y[..., 1:2] * A[..., None, :, 1]
-    out += y[..., 2:3] * A[..., None, :, 2]
-    return out
+__all__ = ["BatchCheck", "pack", "satisfied_arrays", "envelope_max"]
 
 
 @dataclass(frozen=True)
@@ -227,14 +223,12 @@ class BatchCheck:
 
     def _ragged_pairs(self, a: dict) -> None:
         """The occlusion pairs of every slot one after the other (no padding: tasks differ a lot
-        in their number of pairs), facets padded to the largest count; a slot without pairs gets
-        one far-away dummy pair (its margin is set to inf)."""
+        in their number of pairs), facets padded to the largest count (the layout of
+        :func:`envs.kernels.occlusion_minima`)."""
         Fc = a["cap"]["Fc"]
         T = max(s.pair_act.shape[1] for s in self._slots)
-        A, num, G, w, r, m0, act, start = [], [], [], [], [], [], [], []
-        k = 0
+        A, num, G, w, r, m0, act, start = [], [], [], [], [], [], [], [0]
         for s in self._slots:
-            start.append(k)
             if len(s.pair_G):
                 A.append(_pad_rows(s.pair_A, Fc, axis=1))
                 num.append(_pad_rows(s.pair_num, Fc, axis=1))
@@ -243,28 +237,10 @@ class BatchCheck:
                 r.append(s.pair_r)
                 m0.append(s.pair_m0)
                 act.append(_pad_rows(s.pair_act, T, axis=1))
-            else:
-                A.append(np.broadcast_to([1.0, 0.0, 0.0], (1, Fc, 3)))
-                num.append(np.ones((1, Fc)))
-                G.append(np.zeros((1, 3)))
-                w.append(np.full((1, 3), 1e12))
-                r.append(np.ones(1))
-                m0.append(np.ones(1))
-                act.append(np.broadcast_to([1.0, 0.0, 0.0], (1, T, 3)))
-            k += len(G[-1])
-        A = np.concatenate(A)
-        # facets first, (Fc, P): the envelope reduces over facets, and gathering the columns of
-        # the hit pairs gives (Fc, k) arrays with no transposed copy
-        a["rag_AxyzT"] = [np.ascontiguousarray(A[..., j].T) for j in range(3)]   # (Fc, P) each
-        a["rag_numT"] = np.ascontiguousarray(np.concatenate(num).T)               # (Fc, P)
-        a["rag_m0"] = np.concatenate(m0)                                          # (P,) (envelope_start)
-        act = np.concatenate(act)
-        a["rag_actT"] = [np.ascontiguousarray(act[..., j].T) for j in range(3)]  # (T, P) each
-        a["rag_G"] = np.ascontiguousarray(np.concatenate(G).T)                    # (3, P)
-        a["rag_w"] = np.ascontiguousarray(np.concatenate(w).T)[:, :, None]        # (3, P, 1)
-        a["rag_r"] = np.concatenate(r)[:, None]
-        a["rag_slot"] = np.repeat(np.arange(self.n), np.diff(start + [k]))
-        a["rag_start"] = np.array(start)
+            start.append(start[-1] + len(s.pair_G))
+        cat = (lambda xs, shape: np.ascontiguousarray(np.concatenate(xs), float) if xs else np.zeros(shape))
+        a["rag"] = (np.array(start, np.int64), cat(G, (0, 3)), cat(w, (0, 3)), cat(r, (0,)),
+                    cat(A, (0, Fc, 3)), cat(num, (0, Fc)), cat(m0, (0,)), cat(act, (0, T, 3)))
 
     def _packed(self) -> dict:
         self._require_full()
@@ -299,19 +275,11 @@ class BatchCheck:
             raise ValueError(f"BatchCheck.margins: poses must be ({self.n}, 4, 4), got {P.shape}")
         a = self._packed()
         s0 = self._slots[0]
-        T = P[:, None] @ a["T_rd"]                                # (N, D, 4, 4) device poses
+        T = np.ascontiguousarray(P[:, None] @ a["T_rd"])         # (N, D, 4, 4) device poses
         R, o = T[..., :3, :3], T[..., :3, 3]
-        y = np.matmul(a["points"][:, None] - o[:, :, None], R)    # (N, D, K, 3) device-frame points
-        slack = a["b"][:, :, None] - _rows_dot(y, a["A"])          # (N, D, K, R)
-        m_fr = slack.min(axis=(2, 3))
-        has_depth = any(lay[1] for lay in s0.layout)
-        if has_depth:
-            slack2 = a["b2"][:, :, None] - _rows_dot(y, a["A2"])
-            m_de = slack2.min(axis=(2, 3))
-        if any(lay[2] for lay in s0.layout):
-            m_kin = (slack - a["supA"][:, :, None]).min(axis=(2, 3))
-            if has_depth:
-                m_kin2 = np.minimum(m_kin, (slack2 - a["supA2"][:, :, None]).min(axis=(2, 3)))
+        m_fr, m_de, m_kin = slack_minima(a["points"], T, a["A"], a["b"], a["supA"], a["A2"], a["b2"], a["supA2"],
+                                         np.array([lay[1] for lay in s0.layout]),
+                                         np.array([lay[2] for lay in s0.layout]))
         if any(lay[3] for lay in s0.layout):
             ang = incidence_angle(a["normals"][:, None], R[:, :, None, :, 2])   # (N, D, F)
             m_inc = a["max_inc"] - ang.max(axis=2)
@@ -321,7 +289,7 @@ class BatchCheck:
             if dep:
                 out[Constraint("depth", name)] = m_de[:, j]
             if kin:
-                out[Constraint("kinematic", name)] = (m_kin2 if dep else m_kin)[:, j]
+                out[Constraint("kinematic", name)] = m_kin[:, j]
             if inc:
                 out[Constraint("incidence", name)] = m_inc[:, j]
         occ = self._occlusion(a, o)
@@ -331,72 +299,10 @@ class BatchCheck:
             out[Constraint("workspace")] = self._workspace(P)
         return {k: out[k] for k in s0.keys}
 
-    def _occlusion(self, a: dict, o: np.ndarray) -> np.ndarray:
-        """(N, D) occlusion margins (see the module doc). Pairs of all slots in one ragged list,
-        components first: (3, P, D)."""
-        D = o.shape[1]
-        buf = self._buffers(a, D)                                  # work arrays reused step to step
-        d, dd, t, x = buf["d"], buf["dd"], buf["t"], buf["x"]
-        np.take(np.ascontiguousarray(np.moveaxis(o, -1, 0)), a["rag_slot"], axis=1, out=d)   # (3, P, D) origins
-        d -= a["rag_G"][:, :, None]                               # segments g -> o
-        w = a["rag_w"]                                            # sphere centre - g
-        np.multiply(d[0], d[0], out=dd)                           # dd = |d|^2
-        dd += np.multiply(d[1], d[1], out=x)
-        dd += np.multiply(d[2], d[2], out=x)
-        np.multiply(d[0], w[0], out=t)                            # t = clip(d . w / |d|^2, 0, 1)
-        t += np.multiply(d[1], w[1], out=x)
-        t += np.multiply(d[2], w[2], out=x)
-        t /= np.maximum(dd, 1e-300, out=dd)
-        np.clip(t, 0.0, 1.0, out=t)
-        seg = np.zeros_like(dd)                                   # |t d - w| - r: clearance from the sphere
-        for j in range(3):
-            np.multiply(t, d[j], out=x)
-            x -= w[j]
-            seg += np.multiply(x, x, out=x)
-        np.sqrt(seg, out=seg)
-        seg -= a["rag_r"]                                         # (P, D)
-        idx = np.flatnonzero(seg <= 0)                        # segments that meet their sphere
-        if len(idx):
-            pair = idx // D
-            dx, dy, dz = (np.take(d[j].reshape(-1), idx) for j in range(3))
-            Ax, Ay, Az = (np.take(x, pair, axis=1) for x in a["rag_actT"])      # (T, k) active facets
-            d_act = (Ax * dx + Ay * dy + Az * dz).max(axis=0)
-            out = np.take(a["rag_m0"], pair)
-            rise = np.flatnonzero(d_act < 0)          # the envelope rises from t = 0: walk it
-            flat = seg.reshape(-1)
-            flat[idx] = -out
-            if len(rise):
-                pr = pair[rise]
-                Ax, Ay, Az = (np.take(x, pr, axis=1) for x in a["rag_AxyzT"])  # (Fc, k') each
-                den = Ax * dx[rise] + Ay * dy[rise] + Az * dz[rise]
-                num = np.take(a["rag_numT"], pr, axis=1)
-                # only the slot's smallest margin is returned: a rising segment whose lower bound
-                # -min_f max(num_f, num_f - den_f) (each facet line's top over [0, 1]) is not
-                # below the smallest margin of the slot's other pairs cannot change it (kept at
-                # its bound); the others walk the envelope
-                lower = -np.maximum(num, num - den).min(axis=0)
-                flat[idx[rise]] = np.inf
-                ub = np.minimum.reduceat(seg, a["rag_start"], axis=0)           # (N, D) without them
-                slot = np.take(a["rag_slot"], pr)
-                walk = np.flatnonzero(lower < ub[slot, idx[rise] % D])
-                flat[idx[rise]] = lower
-                if len(walk):
-                    flat[idx[rise[walk]]] = -envelope_max(num[:, walk], den[:, walk])
-        m = np.minimum.reduceat(seg, a["rag_start"], axis=0)     # (N, D): min over each slot's pairs
-        m[a["no_pairs"]] = np.inf
-        m[a["buried"]] = -np.inf
-        return m
-
     @staticmethod
-    def _buffers(a: dict, D: int) -> dict:
-        """Work arrays of :meth:`_occlusion` for the current ragged pairs (P of them), kept in
-        the packed arrays (rebuilt with them): no large temporary is allocated per step."""
-        P = len(a["rag_m0"])
-        if a.get("buf_shape") != (P, D):
-            a["buf_shape"] = (P, D)
-            a["buf"] = {"d": np.empty((3, P, D)), "dd": np.empty((P, D)), "t": np.empty((P, D)),
-                        "x": np.empty((P, D))}
-        return a["buf"]
+    def _occlusion(a: dict, o: np.ndarray) -> np.ndarray:
+        """(N, D) occlusion margins (see the module doc), :func:`envs.kernels.occlusion_minima`."""
+        return occlusion_minima(np.ascontiguousarray(o), *a["rag"], a["no_pairs"], a["buried"])
 
     def _workspace(self, P: np.ndarray) -> np.ndarray:
         out = np.empty(self.n)
