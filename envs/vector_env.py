@@ -10,8 +10,9 @@ One step, for all N sub-envs at once (the batched twin of :func:`envs.outcome.ev
 
 1. actions -> commanded poses (:func:`envs.action.action_rotations` / ``action_positions``
    with every sub-env's own action map);
-2. batched OPW IK (:func:`envs.fanuc.inverse_kinematics_batch`), the solution nearest to each
-   sub-env's joints, its FK;
+2. batched OPW IK, the solution nearest to each sub-env's joints and its FK, one compiled
+   loop (:func:`envs.fanuc_kernels.nearest_ik_fk`, the twin of
+   :func:`envs.fanuc.inverse_kinematics_batch` + nearest choice + :func:`envs.fanuc.forward_kinematics`);
 3. the batched analytic check (:class:`envs.batch_check.BatchCheck`, each sub-env's own task);
 4. only the sub-envs whose pose is in the joint C-space and has an IK solution go on, one by
    one, to :func:`envs.outcome.evaluate_pose` (IK with every solution, placement, collision,
@@ -49,10 +50,10 @@ from gymnasium.vector.utils import batch_space
 
 from cspace_gym.transforms import make_transform
 
-from . import fanuc
 from .action import action_positions, action_rotations
 from .analytic import GROUPS, SCALES, group_of
 from .batch_check import BatchCheck, satisfied_arrays
+from .fanuc_kernels import nearest_ik_fk
 from .observation import outcome_vectors
 from .outcome import evaluate_pose, outcome_info
 from .reward import STEP_COST, reward, rewards, violations
@@ -235,12 +236,9 @@ class ViewpointSearchVectorEnv(gym.vector.VectorEnv):
         cell = self.core.cell
         poses = make_transform(action_rotations(self._frame, self._tilt, self._alpha, self._a),
                                action_positions(self._frame, self._centre, self._half, self._a))
-        sols, valid = fanuc.inverse_kinematics_batch(cell.tool0_target(poses), self._q)
-        dist = np.where(valid, np.linalg.norm(np.nan_to_num(sols) - self._q[:, None], axis=2), np.inf)
-        nearest = np.argmin(dist, axis=1)
-        ik_ok = valid.any(axis=1)
-        joints = np.where(ik_ok[:, None], sols[np.arange(n), nearest], self._q)
-        reached = cell.base @ fanuc.forward_kinematics(joints) @ cell.mount       # FK of the new joints
+        # IK nearest the current joints and the FK of it, compiled (envs.fanuc_kernels)
+        joints, ik_ok, tool0 = nearest_ik_fk(np.ascontiguousarray(cell.tool0_target(poses)), self._q)
+        reached = cell.base @ tool0 @ cell.mount                                   # FK of the new joints
         checked = np.where(ik_ok[:, None, None], reached, poses)
         margins = self.check.margins(checked)
         sat = satisfied_arrays(margins)

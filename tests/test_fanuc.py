@@ -333,3 +333,26 @@ def test_ik_batch_at_wrist_singularity(q5_deg):
     back0 = fanuc.forward_kinematics(sols0[valid0])
     T_rep0 = np.broadcast_to(T[:, None], (len(q), 8, 4, 4))[valid0]
     assert _rot_err_deg(back0[:, :3, :3], T_rep0[:, :3, :3]).max() <= 1e-8
+
+
+def test_compiled_nearest_ik_fk_matches_numpy():
+    """envs.fanuc_kernels.nearest_ik_fk (the vector env's step) against the numpy reference:
+    inverse_kinematics_batch, the valid solution nearest the current joints, its FK; random
+    poses, J5 = 0 exactly and just below the singular threshold, and unreachable poses."""
+    from envs.fanuc_kernels import nearest_ik_fk
+    rng = np.random.default_rng(7)
+    n = 1200
+    q = fanuc.random_joint_vectors(n, rng)
+    q[:200, 4] = 0.0                                   # wrist singular: the q4/q6 split
+    q[200:260, 4] = 1e-7                               # below WRIST_SINGULAR_RAD once in radians
+    T = fanuc.forward_kinematics(q)
+    T[-100:, :3, 3] *= 4.0                             # out of reach
+    qc = np.where(np.arange(n)[:, None] < 600, q + rng.normal(0, 30, (n, 6)), fanuc.random_joint_vectors(n, rng))
+    joints, ok, tool0 = nearest_ik_fk(T, qc)
+    sols, valid = fanuc.inverse_kinematics_batch(T, qc)
+    dist = np.where(valid, np.linalg.norm(np.nan_to_num(sols) - qc[:, None], axis=2), np.inf)
+    ref_ok = valid.any(axis=1)
+    ref = np.where(ref_ok[:, None], sols[np.arange(n), np.argmin(dist, axis=1)], qc)
+    assert np.array_equal(ok, ref_ok) and 0 < ok.sum() < n
+    np.testing.assert_allclose(joints, ref, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(tool0, fanuc.forward_kinematics(ref), atol=1e-9, rtol=0)
