@@ -17,14 +17,16 @@ import math
 import numpy as np
 from numba import njit
 
-from .fanuc import (JOINT_AXES, JOINT_LIMITS_DEG, JOINT_ORIGINS_MM, OPW_A1, OPW_A2, OPW_B, OPW_C1, OPW_C2,
+from .fanuc import (_K, _K2, JOINT_LIMITS_DEG, JOINT_ORIGINS_MM, OPW_A1, OPW_A2, OPW_B, OPW_C1, OPW_C2,
                     OPW_C3, OPW_C4, OPW_OFFSETS, OPW_SIGNS, WRIST_SINGULAR_RAD, _LIMIT_TOL_DEG)
 
 _LIM = np.ascontiguousarray(JOINT_LIMITS_DEG)
 _LO = JOINT_LIMITS_DEG[:, 0] - _LIMIT_TOL_DEG
 _HI = JOINT_LIMITS_DEG[:, 1] + _LIMIT_TOL_DEG
 _ORIG = np.ascontiguousarray(JOINT_ORIGINS_MM)
-_AX = np.ascontiguousarray(JOINT_AXES)
+_KS = np.ascontiguousarray(np.stack(_K))       # (6, 3, 3) skew matrices of the joint axes
+_KS2 = np.ascontiguousarray(np.stack(_K2))     # their squares
+_SHIFTS = np.array([-360.0, 0.0, 360.0])       # the 360-deg equivalents tried, in this order
 _OFF = np.ascontiguousarray(OPW_OFFSETS)
 _SGN = np.ascontiguousarray(OPW_SIGNS)
 _TO_RAD = math.pi / 180.0        # np.radians / np.degrees multiply by these
@@ -46,17 +48,15 @@ def _flange(q_deg, R, p):
             p[a] = p[a] + (R[a, 0] * _ORIG[j, 0] + R[a, 1] * _ORIG[j, 1] + R[a, 2] * _ORIG[j, 2])
         th = q_deg[j] * _TO_RAD
         s, c1 = math.sin(th), 1.0 - math.cos(th)
-        kx, ky, kz = _AX[j, 0], _AX[j, 1], _AX[j, 2]
-        # E = I + s K + (1 - cos) K^2, K the skew matrix of the joint axis
-        K = ((0.0, -kz, ky), (kz, 0.0, -kx), (-ky, kx, 0.0))
-        for a in range(3):
+        for a in range(3):                  # E = I + s K + (1 - cos) K^2 (Rodrigues)
             for b in range(3):
-                k2 = K[a][0] * K[0][b] + K[a][1] * K[1][b] + K[a][2] * K[2][b]
-                E[a, b] = (1.0 if a == b else 0.0) + s * K[a][b] + c1 * k2
+                E[a, b] = (1.0 if a == b else 0.0) + s * _KS[j, a, b] + c1 * _KS2[j, a, b]
         for a in range(3):
             for b in range(3):
                 M[a, b] = R[a, 0] * E[0, b] + R[a, 1] * E[1, b] + R[a, 2] * E[2, b]
-        R[:, :] = M
+        for a in range(3):                  # (slice assignment costs seconds of compile time)
+            for b in range(3):
+                R[a, b] = M[a, b]
 
 
 @njit(cache=True, error_model="numpy")
@@ -78,13 +78,13 @@ def _singular_split(sum_deg, c4, c6):
     lo4, hi4, lo6, hi6 = _LIM[3, 0], _LIM[3, 1], _LIM[5, 0], _LIM[5, 1]
     base = sum_deg - 360.0 * np.rint((sum_deg - c4 - c6) / 360.0)
     best, b4, b6 = np.inf, 0.0, 0.0
-    for shift in (-360.0, 0.0, 360.0):
-        S = base + shift
+    for k in range(3):
+        S = base + _SHIFTS[k]
         lo, hi = max(lo4, S - hi6), min(hi4, S - lo6)
         q4 = min(max(c4 + 0.5 * (S - c4 - c6), lo), hi)
         q6 = S - q4
         cost = (q4 - c4) ** 2 + (q6 - c6) ** 2 if lo <= hi else np.inf
-        if cost < best or (shift == -360.0):
+        if cost < best or k == 0:
             best, b4, b6 = cost, q4, q6
     return b4, b6
 
@@ -120,12 +120,14 @@ def _opw(T, th):
     tmp14 = math.atan2(nx1, tmp3)
     tmp16 = math.atan2(nx1 + 2.0 * a1, tmp3)
     th1_i, th1_ii = tmp1 - tmp2, tmp1 + tmp2 - math.pi
-    arms = ((th1_i, tmp14 - tmp13, tmp11 - tmp10), (th1_i, tmp14 + tmp13, -tmp11 - tmp10),
-            (th1_ii, -tmp15 - tmp16, tmp12 - tmp10), (th1_ii, tmp15 - tmp16, -tmp12 - tmp10))
+    arm1 = np.array([th1_i, th1_i, th1_ii, th1_ii])
+    arm2 = np.array([tmp14 - tmp13, tmp14 + tmp13, -tmp15 - tmp16, tmp15 - tmp16])
+    arm3 = np.array([tmp11 - tmp10, -tmp11 - tmp10, tmp12 - tmp10, -tmp12 - tmp10])
     ok = np.zeros(8, np.bool_)
     for k in range(4):
-        t1, t2, t3 = arms[k]
-        ok[k] = ok[k + 4] = ok_i if k < 2 else ok_ii
+        t1, t2, t3 = arm1[k], arm2[k], arm3[k]
+        ok[k] = ok_i if k < 2 else ok_ii
+        ok[k + 4] = ok[k]
         s1_, c1_ = math.sin(t1), math.cos(t1)
         s23, c23 = math.sin(t2 + t3), math.cos(t2 + t3)
         e13, e23, e33 = T[0, 2], T[1, 2], T[2, 2]
@@ -194,8 +196,8 @@ def nearest_ik_fk(T_tool0, q_current):
             valid = True
             for j in range(6):                    # the 360-deg equivalent nearest q_current
                 cost = np.inf
-                for shift in (-360.0, 0.0, 360.0):
-                    cand = q[j] + shift
+                for k3 in range(3):
+                    cand = q[j] + _SHIFTS[k3]
                     if _LO[j] <= cand <= _HI[j]:
                         c = abs(cand - q_current[i, j])
                         if c < cost:
@@ -211,9 +213,11 @@ def nearest_ik_fk(T_tool0, q_current):
             dist = math.sqrt(d2)
             if dist < best:
                 best = dist
-                joints[i, :] = sol
+                for j in range(6):
+                    joints[i, j] = sol[j]
         ik_ok[i] = best < np.inf
         if not ik_ok[i]:
-            joints[i, :] = q_current[i]
+            for j in range(6):
+                joints[i, j] = q_current[i, j]
         _tool0(joints[i], tool0[i])
     return joints, ik_ok, tool0

@@ -57,9 +57,9 @@ def slack_minima(points, T, A, b, supA, A2, b2, supA2, has_depth, has_kin):
     """
     N, K = points.shape[0], points.shape[1]
     D, R, R2 = A.shape[1], A.shape[2], A2.shape[2]
-    m_fr = np.full((N, D), np.inf)
-    m_de = np.full((N, D), np.inf)
-    m_kin = np.full((N, D), np.inf)
+    m_fr = np.empty((N, D))                 # every entry is written below
+    m_de = np.empty((N, D))
+    m_kin = np.empty((N, D))
     for i in range(N):
         for d in range(D):
             ox, oy, oz = T[i, d, 0, 3], T[i, d, 1, 3], T[i, d, 2, 3]
