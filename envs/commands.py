@@ -21,7 +21,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def add_tasks(sub: argparse._SubParsersAction) -> None:
-    """``cspace-gym tasks build|info``: task banks (:mod:`envs.task_bank`)."""
+    """``cspace-gym tasks build|upgrade|info``: task banks (:mod:`envs.task_bank`)."""
     p = sub.add_parser("tasks", help="build or inspect a task bank (randomised tasks, splits, levels)")
     tsub = p.add_subparsers(dest="tasks_command", required=True)
     b = tsub.add_parser("build", help="draw, measure and store randomised tasks in one versioned file")
@@ -40,6 +40,11 @@ def add_tasks(sub: argparse._SubParsersAction) -> None:
                    help="stop with an error after S seconds (default: 3600)")
     b.add_argument("--no-progress", action="store_true")
     b.set_defaults(func=_run_tasks_build)
+    u = tsub.add_parser("upgrade", help="bring a bank of an older format version to the current one (same tasks)")
+    u.add_argument("file", help="bank file of an older format version")
+    u.add_argument("--out", required=True, help="bank file to write (.npz)")
+    u.add_argument("--no-progress", action="store_true")
+    u.set_defaults(func=_run_tasks_upgrade)
     i = tsub.add_parser("info", help="counts per level and split of a bank (JSON)")
     i.add_argument("file", help="bank file, or 'default'")
     i.set_defaults(func=_run_tasks_info)
@@ -70,6 +75,24 @@ def _run_tasks_build(args: argparse.Namespace) -> int:
     summary = {k: v for k, v in bank.summary().items() if k in ("n", "family", "seed", "levels")}
     summary["build_s"] = round(time.perf_counter() - t, 1)
     print(json.dumps({"out": str(out), **summary}, indent=1))
+    return 0
+
+
+def _run_tasks_upgrade(args: argparse.Namespace) -> int:
+    import json
+    import time
+    from pathlib import Path
+
+    from .task_bank import upgrade_bank
+
+    out = Path(args.out)
+    if out.exists() and (out.is_dir() or out.resolve() == Path(args.file).resolve()):
+        raise ValueError(f"--out {out}: is a directory or the input file (write the upgrade next to it)")
+    t = time.perf_counter()
+    bank = upgrade_bank(args.file, progress=not args.no_progress)
+    bank.save(out)
+    print(json.dumps({"out": str(out), "n": bank.n, "format_version": bank.summary()["format_version"],
+                      "upgrade_s": round(time.perf_counter() - t, 1)}, indent=1))
     return 0
 
 

@@ -35,7 +35,9 @@ class ViewpointSearchEnv(gym.Env):
 
     ## Observation Space
     ``Dict`` (:mod:`envs.observation`): ``features`` (target poses in the robot base frame, size,
-    kind), ``occluders`` (nearest bounding spheres in the task frame, padded), ``sensor_pose`` (reached),
+    kind), ``occluders`` (nearest bounding spheres in the task frame, padded), ``sight`` (121 lines of
+    sight from the targets in a fixed fan of the task frame, the share of surface points each leaves
+    unblocked, :mod:`envs.sight`), ``sensor_pose`` (reached),
     ``action`` (current pose in action coordinates), ``constraints`` / ``margins`` (last outcome
     per constraint group), ``orientation_bounds``; ``depth`` (reference device depth image) with
     ``obs_depth=True``.
@@ -111,7 +113,8 @@ class ViewpointSearchEnv(gym.Env):
     ## Version History
     * v0: initial version (the episode length argument, first called ``max_episode_steps``,
       is ``horizon``: gymnasium.make consumes a keyword of the other name; occluder spheres
-      are observed in the task frame, first in the base frame).
+      are observed in the task frame, first in the base frame; the ``sight`` map was added to
+      the observation with task bank format 3: policies trained before it do not load).
     """
 
     metadata = {"render_modes": ["rgb_array", "depth_array"], "render_fps": 4}

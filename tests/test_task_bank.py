@@ -266,6 +266,7 @@ def test_stored_check_is_the_built_check(bank):
 def test_older_bank_upgrades_to_the_same_bytes(bank, tmp_path, version):
     """A file of an older format (1: no stored check; 2: no sight map) is upgraded to exactly the
     bytes of a build."""
+    from agents.cli import main
     from envs.npz_file import write_npz
     from envs.task_build import UPGRADE, upgrade_bank
 
@@ -284,6 +285,11 @@ def test_older_bank_upgrades_to_the_same_bytes(bank, tmp_path, version):
     assert sha(upgrade_bank(tmp_path / "old.npz", progress=False).save(tmp_path / "up.npz")) == sha(small)
     with pytest.raises(ValueError, match=r"current\.npz: not a task bank of an older format version"):
         upgrade_bank(small, progress=False)
+    if version == 2:            # the command line: the same bytes, and no writing over the input
+        assert main(["tasks", "upgrade", str(tmp_path / "old.npz"), "--out", str(tmp_path / "cli.npz"),
+                     "--no-progress"]) == 0
+        assert sha(tmp_path / "cli.npz") == sha(small)
+        assert main(["tasks", "upgrade", str(tmp_path / "old.npz"), "--out", str(tmp_path / "old.npz")]) == 2
 
 
 def test_uncached_task_is_not_kept(bank):
