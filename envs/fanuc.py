@@ -95,22 +95,25 @@ SELF_COLLISION_EXCLUDE_MOVEIT = (
 )
 SELF_COLLISION_EXCLUDE = SELF_COLLISION_EXCLUDE_MOVEIT + (("link_4", "link_6"),)
 
-_LIMIT_TOL_DEG = 1e-9
+#: deg: a joint value within this of a limit counts as inside (rounding of IK and FK).
+LIMIT_TOL_DEG = 1e-9
 # Wrist singularity: below this theta5 (rad) q4 and q6 are not separately determined. Treating
 # theta5 as 0 costs a tool-axis tilt of theta5; the atan2 of q4/q6 costs about 1e-16 / theta5:
 # both are ~1e-8 rad (1e-6 mm at tool0) at the crossover.
 WRIST_SINGULAR_RAD = 1e-8
 _OFFS_SIGNS = (OPW_OFFSETS.tolist(), OPW_SIGNS.tolist())
-_LO = (JOINT_LIMITS_DEG[:, 0] - _LIMIT_TOL_DEG).tolist()
-_HI = (JOINT_LIMITS_DEG[:, 1] + _LIMIT_TOL_DEG).tolist()
+_LO = (JOINT_LIMITS_DEG[:, 0] - LIMIT_TOL_DEG).tolist()
+_HI = (JOINT_LIMITS_DEG[:, 1] + LIMIT_TOL_DEG).tolist()
 
 
 def _skew(a):
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
-_K = [_skew(a) for a in JOINT_AXES]
-_K2 = [k @ k for k in _K]
+#: (6, 3, 3) skew matrices [a]x of the joint axes and their squares: Rodrigues' formula
+#: R_j(q) = I + sin q [a]x + (1 - cos q) [a]x^2 (shared with the compiled FK of envs.fanuc_kernels).
+AXIS_SKEW = np.stack([_skew(a) for a in JOINT_AXES])
+AXIS_SKEW2 = AXIS_SKEW @ AXIS_SKEW
 _I3 = np.eye(3)
 _LAST_FRAMES: list = [None, None]  # one-entry cache of link_frames for a single joint vector
 
@@ -119,7 +122,7 @@ def _axis_rotations(j: int, theta: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) about joint j's axis by angles theta (rad), Rodrigues."""
     s = np.sin(theta)[..., None, None]
     c = np.cos(theta)[..., None, None]
-    return np.eye(3) + s * _K[j] + (1.0 - c) * _K2[j]
+    return np.eye(3) + s * AXIS_SKEW[j] + (1.0 - c) * AXIS_SKEW2[j]
 
 
 def link_frames(q_deg) -> np.ndarray:
@@ -139,7 +142,7 @@ def link_frames(q_deg) -> np.ndarray:
         rot, pos = np.eye(3), np.zeros(3)
         for j in range(6):
             pos = pos + rot @ JOINT_ORIGINS_MM[j]
-            rot = rot @ (_I3 + math.sin(q[j]) * _K[j] + (1.0 - math.cos(q[j])) * _K2[j])
+            rot = rot @ (_I3 + math.sin(q[j]) * AXIS_SKEW[j] + (1.0 - math.cos(q[j])) * AXIS_SKEW2[j])
             out[j, :3, :3] = rot
             out[j, :3, 3] = pos
         _LAST_FRAMES[:] = [key, out.copy()]
@@ -308,8 +311,8 @@ def inverse_kinematics_batch(T_tool0_mm, q_current_deg=None):
             np.broadcast_to(np.asarray(q_current_deg, float).reshape(-1, 6), (len(T), 6))[i]
         q4, q6 = _singular_split(_singular_sum_deg(q[i, j, :3], T[i, :3, :3]), c[:, 3], c[:, 5])
         q[i, j, 3], q[i, j, 4], q[i, j, 5] = q4, 0.0, q6
-    lo = JOINT_LIMITS_DEG[:, 0] - _LIMIT_TOL_DEG
-    hi = JOINT_LIMITS_DEG[:, 1] + _LIMIT_TOL_DEG
+    lo = JOINT_LIMITS_DEG[:, 0] - LIMIT_TOL_DEG
+    hi = JOINT_LIMITS_DEG[:, 1] + LIMIT_TOL_DEG
     ref = q if q_current_deg is None else \
         np.broadcast_to(np.asarray(q_current_deg, float).reshape(-1, 1, 6), q.shape)
     # the 360-deg equivalents q - 360, q, q + 360 in turn: the first nearest to ref within the
@@ -432,7 +435,7 @@ def inverse_kinematics(T_tool0_mm, q_current_deg=None) -> np.ndarray:
     return sols
 
 
-def within_limits(q_deg, tol_deg: float = _LIMIT_TOL_DEG) -> np.ndarray:
+def within_limits(q_deg, tol_deg: float = LIMIT_TOL_DEG) -> np.ndarray:
     """Boolean (...,) whether joint vectors lie inside JOINT_LIMITS_DEG."""
     q = np.asarray(q_deg, dtype=float)
     return np.all((q >= JOINT_LIMITS_DEG[:, 0] - tol_deg) & (q <= JOINT_LIMITS_DEG[:, 1] + tol_deg),

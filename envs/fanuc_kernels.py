@@ -17,15 +17,15 @@ import math
 import numpy as np
 from numba import njit
 
-from .fanuc import (_K, _K2, JOINT_LIMITS_DEG, JOINT_ORIGINS_MM, OPW_A1, OPW_A2, OPW_B, OPW_C1, OPW_C2,
-                    OPW_C3, OPW_C4, OPW_OFFSETS, OPW_SIGNS, WRIST_SINGULAR_RAD, _LIMIT_TOL_DEG)
+from .fanuc import (AXIS_SKEW, AXIS_SKEW2, JOINT_LIMITS_DEG, JOINT_ORIGINS_MM, LIMIT_TOL_DEG, OPW_A1, OPW_A2,
+                    OPW_B, OPW_C1, OPW_C2, OPW_C3, OPW_C4, OPW_OFFSETS, OPW_SIGNS, WRIST_SINGULAR_RAD)
 
 _LIM = np.ascontiguousarray(JOINT_LIMITS_DEG)
-_LO = JOINT_LIMITS_DEG[:, 0] - _LIMIT_TOL_DEG
-_HI = JOINT_LIMITS_DEG[:, 1] + _LIMIT_TOL_DEG
+_LO = JOINT_LIMITS_DEG[:, 0] - LIMIT_TOL_DEG
+_HI = JOINT_LIMITS_DEG[:, 1] + LIMIT_TOL_DEG
 _ORIG = np.ascontiguousarray(JOINT_ORIGINS_MM)
-_KS = np.ascontiguousarray(np.stack(_K))       # (6, 3, 3) skew matrices of the joint axes
-_KS2 = np.ascontiguousarray(np.stack(_K2))     # their squares
+_KS = np.ascontiguousarray(AXIS_SKEW)         # (6, 3, 3) skew matrices of the joint axes
+_KS2 = np.ascontiguousarray(AXIS_SKEW2)       # their squares
 _SHIFTS = np.array([-360.0, 0.0, 360.0])       # the 360-deg equivalents tried, in this order
 _OFF = np.ascontiguousarray(OPW_OFFSETS)
 _SGN = np.ascontiguousarray(OPW_SIGNS)
