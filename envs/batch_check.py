@@ -49,9 +49,9 @@ from cspace_gym.transforms import incidence_angle
 
 from .analytic import AnalyticCheck, Constraint, group_of
 from .envelope import envelope_start
-from .kernels import envelope_max, occlusion_minima, slack_minima
+from .kernels import occlusion_minima, slack_minima
 
-__all__ = ["BatchCheck", "pack", "satisfied_arrays", "envelope_max"]
+__all__ = ["BatchCheck", "pack", "satisfied_arrays"]
 
 
 @dataclass(frozen=True)

@@ -83,7 +83,7 @@ def _run_tasks_upgrade(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from .task_bank import upgrade_bank
+    from .task_bank import FORMAT_VERSION, upgrade_bank
 
     out = Path(args.out)
     if out.exists() and (out.is_dir() or out.resolve() == Path(args.file).resolve()):
@@ -91,7 +91,7 @@ def _run_tasks_upgrade(args: argparse.Namespace) -> int:
     t = time.perf_counter()
     bank = upgrade_bank(args.file, progress=not args.no_progress)
     bank.save(out)
-    print(json.dumps({"out": str(out), "n": bank.n, "format_version": bank.summary()["format_version"],
+    print(json.dumps({"out": str(out), "n": bank.n, "format_version": FORMAT_VERSION,
                       "upgrade_s": round(time.perf_counter() - t, 1)}, indent=1))
     return 0
 

@@ -5,7 +5,8 @@ import pytest
 
 import envs
 from cspace_gym.spaces.occlusion_check import _max_lower_envelope
-from envs.batch_check import BatchCheck, envelope_max
+from envs.batch_check import BatchCheck
+from envs.kernels import envelope_max
 
 BASE_IDS = [i for i in envs.SEARCH_IDS if "Dense" not in i]
 
